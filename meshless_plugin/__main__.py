@@ -1,0 +1,3 @@
+from meshless_plugin.cli.main import main
+
+raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Command line: ``python -m meshless_plugin run|compare|check``."""

@@ -1,0 +1,174 @@
+"""Factories for :class:`~meshless_plugin.cloud.PointCloud`: box grids, perturbed grids, arrays.
+
+Grid particles are numbered lexicographically with x slowest, so that the contiguous ownership ranges
+of PETSc are slabs in x, and the numbering (hence the assembled matrix) does not depend on the number
+of ranks. Random perturbations are drawn for the whole grid from one seeded generator and then sliced,
+for the same reason.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+import numpy.typing as npt
+from mpi4py import MPI
+
+from .._mpi import raise_collectively
+from .pointcloud import PointCloud, assemble_cloud, side_bit
+
+__all__ = ["create_box_cloud", "create_cloud_from_points", "ownership_range", "box_boundary"]
+
+
+def ownership_range(n: int, comm: Any) -> tuple[int, int]:
+    """PETSc's default split of ``n`` items: the first ``n % size`` ranks get one more."""
+    size, rank = comm.size, comm.rank
+    q, r = divmod(n, size)
+    start = rank * q + min(rank, r)
+    return start, start + q + (1 if rank < r else 0)
+
+
+def box_boundary(
+    x: npt.NDArray[np.float64], box: npt.NDArray[np.float64], tol: float
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Side tags and unit outward normals of points on the faces of an axis-aligned box."""
+    n, dim = x.shape
+    tags = np.zeros(n, np.int64)
+    nrm = np.zeros((n, dim))
+    for a in range(dim):
+        on_lo = np.abs(x[:, a] - box[a, 0]) <= tol
+        on_hi = np.abs(x[:, a] - box[a, 1]) <= tol
+        tags[on_lo] |= side_bit(("xmin", "ymin", "zmin")[a])
+        tags[on_hi] |= side_bit(("xmax", "ymax", "zmax")[a])
+        nrm[on_lo, a] -= 1.0
+        nrm[on_hi, a] += 1.0
+    length = np.linalg.norm(nrm, axis=1)
+    nz = length > 0
+    nrm[nz] /= length[nz, None]
+    return tags, nrm
+
+
+def create_box_cloud(
+    box: Sequence[Sequence[float]],
+    n: Sequence[int],
+    smoothing_factor: float = 1.2,
+    perturbation: float = 0.0,
+    seed: int = 0,
+    kernel_support: float = 2.0,
+    comm: Any = None,
+    rotation: float = 0.0,
+) -> PointCloud:
+    """Particles on a lattice of ``n[a]`` points per direction, boundary points included.
+
+    Parameters
+    ----------
+    box : [[xmin, xmax], [ymin, ymax](, [zmin, zmax])]
+    n : particles per direction (>= 2 each)
+    smoothing_factor : ``f`` of ``h = f * h_p`` (Eq. (2.5)); ``h_p`` is the largest lattice spacing
+    perturbation : random shift of every coordinate, uniform in ``[-p, p] * spacing``; boundary
+        particles move only along their faces and corners stay (the "random" layouts of section 4.4)
+    seed : seed of the perturbation (``numpy.random.default_rng``)
+    kernel_support : support of the kernel in units of ``h``; sets the ghost layer width
+    rotation : rotate the lattice by this angle (radians) about the box centre, 2D only (the
+        45-degree patch of section 4.4.2); rotated clouds carry no boundary tags
+
+    Notes
+    -----
+    Every particle has the volume ``prod(spacing)``, the lattice cell size.
+    """
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    b = np.asarray(box, dtype=np.float64)
+    n = [int(k) for k in n]
+    msg = None
+    if b.ndim != 2 or b.shape[1] != 2 or not (1 <= b.shape[0] <= 3):
+        msg = f"box must be [[min, max], ...] for 1 to 3 directions, got {box!r}"
+    elif len(n) != b.shape[0]:
+        msg = f"n has {len(n)} entries but the box has {b.shape[0]} directions"
+    elif any(k < 2 for k in n):
+        msg = f"n must be >= 2 in every direction, got {n}"
+    elif np.any(b[:, 1] <= b[:, 0]):
+        msg = f"box sides must have max > min, got {box!r}"
+    elif not (0.0 <= perturbation < 0.5):
+        msg = f"perturbation must be in [0, 0.5) of the spacing, got {perturbation}"
+    raise_collectively(comm, msg)
+    dim = b.shape[0]
+    spacing = (b[:, 1] - b[:, 0]) / (np.asarray(n) - 1)
+    n_total = int(np.prod(n))
+    start, stop = ownership_range(n_total, comm)
+    idx = np.arange(start, stop, dtype=np.int64)
+    ijk = np.array(np.unravel_index(idx, n)).T  # x slowest
+    x = b[:, 0] + ijk * spacing
+    x[ijk == (np.asarray(n) - 1)] = np.broadcast_to(b[:, 1], x.shape)[ijk == (np.asarray(n) - 1)]
+    tol = 1e-9 * float(spacing.min())
+    tags, nrm = box_boundary(x, b, tol)
+    if perturbation > 0.0:
+        rng = np.random.default_rng(seed)
+        shift = rng.uniform(-perturbation, perturbation, size=(n_total, dim))[start:stop] * spacing
+        on_face = np.zeros_like(shift, dtype=bool)
+        for a in range(dim):
+            on_face[:, a] = (ijk[:, a] == 0) | (ijk[:, a] == n[a] - 1)
+        shift[on_face] = 0.0  # boundary particles slide along their faces only
+        x = x + shift
+    if rotation:
+        if dim != 2:
+            raise_collectively(comm, "rotation is only supported for 2D boxes")
+        c = b.mean(axis=1)
+        cr, sr = np.cos(rotation), np.sin(rotation)
+        d = x - c
+        x = c + np.stack([cr * d[:, 0] - sr * d[:, 1], sr * d[:, 0] + cr * d[:, 1]], axis=1)
+        tags[:] = 0
+        nrm[:] = 0.0
+    hp = float(spacing.max())
+    return assemble_cloud(
+        comm,
+        x,
+        volume_owned=float(np.prod(spacing)),
+        spacing_owned=hp,
+        smoothing_factor=smoothing_factor,
+        ghost_radius_factor=kernel_support,
+        boundary_tags=tags,
+        normals=nrm,
+        origin={"layout": "perturbed" if perturbation else "grid", "box": b.tolist(), "n": n,
+                "perturbation": perturbation, "seed": seed, "spacing": spacing.tolist()},
+        global_offset=start,
+    )
+
+
+def create_cloud_from_points(
+    x: npt.ArrayLike,
+    volume: npt.ArrayLike | None = None,
+    spacing: npt.ArrayLike | None = None,
+    smoothing_factor: float = 1.2,
+    kernel_support: float = 2.0,
+    boundary_tags: npt.ArrayLike | None = None,
+    normals: npt.ArrayLike | None = None,
+    comm: Any = None,
+    box: Sequence[Sequence[float]] | None = None,
+) -> PointCloud:
+    """A cloud from plain arrays of the points this rank owns.
+
+    ``volume`` defaults to the box volume (or the bounding box) divided by the global number of
+    points; ``spacing`` defaults to ``volume ** (1 / dim)``. When ``box`` is given, points on its faces
+    are tagged with their sides and get outward normals, unless ``boundary_tags`` is given.
+    """
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    x = np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=np.float64)))
+    dim = x.shape[1]
+    n_global = comm.allreduce(x.shape[0])
+    if volume is None:
+        if box is not None:
+            bb = np.asarray(box, float)
+        else:
+            lo = np.min(comm.allgather(x.min(axis=0) if len(x) else np.full(dim, np.inf)), axis=0)
+            hi = np.max(comm.allgather(x.max(axis=0) if len(x) else np.full(dim, -np.inf)), axis=0)
+            bb = np.stack([lo, hi], axis=1)
+        volume = float(np.prod(bb[:, 1] - bb[:, 0])) / max(n_global, 1)
+    vol = np.broadcast_to(np.asarray(volume, np.float64), (x.shape[0],)).copy()
+    sp = vol ** (1.0 / dim) if spacing is None else np.broadcast_to(np.asarray(spacing, float), vol.shape)
+    tags, nrm = boundary_tags, normals
+    if box is not None and boundary_tags is None:
+        tol = 1e-9 * float(np.min(sp)) if len(sp) else 0.0
+        tol = comm.allreduce(tol, op=MPI.MAX)
+        tags, nrm = box_boundary(x, np.asarray(box, float), tol)
+    return assemble_cloud(comm, x, vol, sp, smoothing_factor, kernel_support, tags, nrm,
+                          origin={"layout": "points"})

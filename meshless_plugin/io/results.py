@@ -1,0 +1,78 @@
+"""Result records as JSON/CSV, written atomically by rank 0 (no half-written files)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+__all__ = ["clean_record", "write_json_atomic", "write_csv", "flatten"]
+
+
+def clean_record(rec: Any) -> Any:
+    """JSON-ready copy: drops private keys (``_...``), converts numpy scalars/arrays, NaN -> None."""
+    if isinstance(rec, dict):
+        return {str(k): clean_record(v) for k, v in rec.items() if not str(k).startswith("_")}
+    if isinstance(rec, (list, tuple)):
+        return [clean_record(v) for v in rec]
+    if isinstance(rec, np.ndarray):
+        return clean_record(rec.tolist())
+    if isinstance(rec, (np.integer,)):
+        return int(rec)
+    if isinstance(rec, (np.floating, float)):
+        v = float(rec)
+        return v if math.isfinite(v) else None
+    if isinstance(rec, (np.bool_,)):
+        return bool(rec)
+    return rec
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
+    """Write JSON to a temporary file next to ``path`` and rename it into place."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(clean_record(data), fh, indent=2)
+            fh.write("\n")
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def flatten(rec: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"error": {"l2": 1}}`` -> ``{"error.l2": 1}``."""
+    out: dict[str, Any] = {}
+    for k, v in rec.items():
+        if str(k).startswith("_"):
+            continue
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = clean_record(v)
+    return out
+
+
+def write_csv(path: str | os.PathLike, records: Iterable[dict[str, Any]]) -> None:
+    """Flattened records as CSV (union of the keys, in first-seen order)."""
+    rows = [flatten(r) for r in records]
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with open(p, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)

@@ -1,0 +1,200 @@
+"""JIT-compiled row assembly of the isotropic meshless operators (see :mod:`.isotropic`)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ..kernels import _rows
+
+BROOKSHAW, BROOKSHAW_CORRECTED, SCHWAIGER, MSPH = 0, 1, 2, 3
+MEAN_SUM, MEAN_HARMONIC = 0, 1
+ROW_SCHEME, ROW_DIRICHLET, ROW_NEUMANN = 0, 1, 2
+GAMMA_STAR_RTOL = 0.05
+
+
+NORM_TRACE_INVERSE, NORM_INVERSE_TRACE = 0, 1
+
+
+@numba.njit(cache=True)
+def _trace_inv(G, scratch, norm):
+    """``tr(G^-1)`` (the thesis' normalisation) or ``n^2 / tr(G)`` (so that ``t / n = n / tr G``)."""
+    d = G.shape[0]
+    if norm == NORM_INVERSE_TRACE:
+        tr = 0.0
+        for p in range(d):
+            tr += G[p, p]
+        return d * d / tr if tr != 0.0 else np.nan
+    det = _rows.inv_small(G, scratch)
+    if det == 0.0:
+        return np.nan
+    t = 0.0
+    for p in range(d):
+        t += scratch[p, p]
+    return t
+
+
+@numba.njit(cache=True)
+def _definite(G, rtol):
+    """True where G is positive or negative definite with all Cholesky pivots above rtol |tr G|/n."""
+    if _rows.is_well_conditioned_spd(G, rtol):
+        return True
+    return _rows.is_well_conditioned_spd(-G, rtol)
+
+
+@numba.njit(cache=True)
+def _rel_det(G, ref):
+    """|det G| relative to (tr|ref| / n)^n: ~0 where G is (numerically) singular."""
+    d = G.shape[0]
+    tr = 0.0
+    for p in range(d):
+        tr += abs(ref[p, p])
+    if tr == 0.0:
+        return 0.0
+    if d == 1:
+        det = G[0, 0]
+    elif d == 2:
+        det = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
+    else:
+        det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
+               - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
+               + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+    return abs(det) / (tr / d) ** d
+
+
+@numba.njit(cache=True)
+def assemble_rows(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, gdef, scheme, mean,
+                  row_kind, normal, keep_nt, norm, out_indptr, out_cols, out_vals, status, fallback, scale_out):
+    """Fill the CSR arrays (diagonal included, columns sorted by global index) of all owned rows.
+
+    ``status[I]``: 0 ok, 1 isolated, 2 singular correction matrix, 3 singular Gamma.
+    ``fallback[I]``: 1 where Eq. (4.45) fell back from Gamma* to Gamma (and N~ = 0).
+    ``scale_out[I]``: the normalisation factor tr(Gamma^-1)/n of the row (1 for Brookshaw).
+    """
+    dim = x.shape[1]
+    maxdeg = 0
+    for I in range(n_owned):
+        maxdeg = max(maxdeg, indptr[I + 1] - indptr[I])
+    dx = np.zeros((maxdeg, dim))
+    r = np.zeros(maxdeg)
+    w = np.zeros(maxdeg)
+    g = np.zeros((maxdeg, dim))
+    gs = np.zeros((maxdeg, dim))
+    C = np.zeros((dim, dim))
+    N = np.zeros(dim)
+    Nt = np.zeros(dim)
+    Gam = np.zeros((dim, dim))
+    Gs = np.zeros((dim, dim))
+    inv = np.zeros((dim, dim))
+    T = np.zeros(maxdeg)
+    K = np.zeros(dim)
+    for I in range(n_owned):
+        a = indptr[I]
+        n = indptr[I + 1] - a
+        o = out_indptr[I]
+        # columns: neighbours are sorted by global index; insert the diagonal in place
+        gI = gidx[I]
+        pos = 0
+        while pos < n and gidx[indices[a + pos]] < gI:
+            pos += 1
+        for k in range(pos):
+            out_cols[o + k] = gidx[indices[a + k]]
+        out_cols[o + pos] = gI
+        for k in range(pos, n):
+            out_cols[o + k + 1] = gidx[indices[a + k]]
+        status[I] = 0
+        fallback[I] = 0
+        scale_out[I] = 1.0
+        kind = row_kind[I]
+        if kind == ROW_DIRICHLET:
+            for k in range(n + 1):
+                out_vals[o + k] = 0.0
+            out_vals[o + pos] = 1.0
+            continue
+        if n == 0:
+            status[I] = _rows.ROW_ISOLATED
+            for k in range(n + 1):
+                out_vals[o + k] = 0.0
+            out_vals[o + pos] = 1.0
+            continue
+        _rows.row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g)
+        need_c = kind == ROW_NEUMANN or scheme != BROOKSHAW
+        if need_c:
+            det_rel = _rows.correction_matrix(n, a, indices, V, dx, g, C)
+            if not abs(det_rel) > 1e-10:
+                status[I] = _rows.ROW_SINGULAR_C
+                for k in range(n + 1):
+                    out_vals[o + k] = 0.0
+                out_vals[o + pos] = 1.0
+                continue
+            _rows.row_tensors(n, a, indices, V, dx, r, g, C, gs, N, Nt, Gam, Gs)
+        if kind == ROW_NEUMANN:
+            # Eq. (4.85): n . m_I <grad u>_I = g_N, <grad u> from the corrected gradient (4.31);
+            # scaled by 1/h_I so that the row is of the size of the interior rows times h
+            diag = 0.0
+            for k in range(n):
+                J = indices[a + k]
+                c = 0.0
+                for p in range(dim):
+                    c += normal[I, p] * gs[k, p]
+                c *= m[I] * V[J] / h[I]
+                T[k] = c
+                diag -= c
+            for k in range(pos):
+                out_vals[o + k] = T[k]
+            out_vals[o + pos] = diag
+            for k in range(pos, n):
+                out_vals[o + k + 1] = T[k]
+            continue
+        # interior scheme: T_IJ = s_I * mob_IJ * V_J * [(dx . g) / r^2 - K . g*]
+        for p in range(dim):
+            K[p] = 0.0
+        s = 1.0
+        if scheme == BROOKSHAW_CORRECTED:
+            if norm == NORM_INVERSE_TRACE:
+                s = _trace_inv(Gam, inv, norm) / dim
+            else:
+                s = (C[0, 0] + (C[1, 1] if dim > 1 else 0.0) + (C[2, 2] if dim > 2 else 0.0)) / dim  # (4.28)
+        elif scheme == SCHWAIGER:
+            t = _trace_inv(Gam, inv, norm)  # Eq. (4.29): n / tr(Gamma^-1)
+            if not (t > 0.0):
+                status[I] = _rows.ROW_SINGULAR_GAMMA
+            s = t / dim
+            for p in range(dim):
+                K[p] = N[p]  # Eq. (4.30)
+        elif scheme == MSPH:
+            if _definite(Gs, GAMMA_STAR_RTOL):  # Eq. (4.45), first case: Gamma* usable
+                s = _trace_inv(Gs, inv, norm) / dim
+            else:  # Eq. (4.45), second case (our reading): normalise with Gamma, keep N~
+                fallback[I] = 1
+                t = _trace_inv(Gam, inv, norm)
+                if not (t > 0.0):
+                    status[I] = _rows.ROW_SINGULAR_GAMMA
+                s = t / dim
+            if fallback[I] == 0 or keep_nt:
+                for p in range(dim):
+                    K[p] = Nt[p]  # Eq. (4.42)
+        scale_out[I] = s
+        diag = 0.0
+        mi = m[I]
+        for k in range(n):
+            J = indices[a + k]
+            mj = m[J]
+            if mean == MEAN_SUM:
+                mob = mi + mj  # Eq. (4.16)
+            else:
+                mob = 4.0 * mi * mj / (mi + mj) if mi + mj > 0.0 else 0.0  # 2x Eq. (4.64)
+            dg = 0.0
+            kg = 0.0
+            for p in range(dim):
+                dg += dx[k, p] * g[k, p]
+                kg += K[p] * gs[k, p]
+            tij = s * mob * V[J] * (dg / (r[k] * r[k]) - kg)  # Eqs. (4.14), (4.29), (4.44), (4.88)
+            T[k] = tij
+            diag += tij
+        # rows of A = -<div(m grad u)>: A_II = sum_J T_IJ, A_IJ = -T_IJ
+        for k in range(pos):
+            out_vals[o + k] = -T[k]
+        out_vals[o + pos] = diag
+        for k in range(pos, n):
+            out_vals[o + k + 1] = -T[k]

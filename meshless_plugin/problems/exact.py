@@ -1,0 +1,203 @@
+r"""Exact solutions: numpy/sympy expressions and the series solutions (4.82), (4.83) of [Thesis]_.
+
+Expression strings are numpy expressions in ``x, y, z`` (``"x**3 + y**3"``, ``"np.sin(x)*y"``);
+their gradient and Laplacian are taken **symbolically** with sympy and turned back into numpy
+functions, so the source term and Neumann fluxes of a manufactured problem are exact.
+
+Notes on the series (our reading of the thesis' typos):
+
+* (4.82) on ``[0, L] x [0, H]`` with constant values ``psi_1`` (y = 0), ``psi_2`` (x = L),
+  ``psi_3`` (y = H), ``psi_4`` (x = 0): the thesis prints the same function for the x = L and
+  y = H terms; we use the four standard terms, ``sin(n pi x/L) sinh(n pi (H-y)/L)`` for y = 0,
+  ``sin(n pi x/L) sinh(n pi y/L)`` for y = H, ``sin(n pi y/H) sinh(n pi x/H)`` for x = L and
+  ``sin(n pi y/H) sinh(n pi (L-x)/H)`` for x = 0, each over ``sinh`` of the full length.
+* (4.83): the thesis prints ``sinh(lambda_n y)``; only ``sin(lambda_n y)`` satisfies
+  ``u = psi_1`` at y = 0, ``du/dy = psi_3`` at y = H and Laplace's equation, so we use that.
+  ``psi_2``, ``psi_3``, ``psi_4`` are the outward normal derivatives on x = L, y = H, x = 0.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["ExactSolution", "expression_function", "expression_solution", "dirichlet_series",
+           "mixed_series", "SERIES"]
+
+Array = npt.NDArray[np.float64]
+_ALLOWED_NAMES = {"x", "y", "z", "pi", "e", "exp", "log", "sqrt", "sin", "cos", "tan", "sinh", "cosh",
+                  "tanh", "arctan", "arctan2", "atan", "atan2", "abs", "where", "minimum", "maximum",
+                  "heaviside", "Heaviside", "Abs", "Min", "Max", "Piecewise", "sign", "floor"}
+
+
+@dataclass
+class ExactSolution:
+    """An exact solution ``u`` with its gradient and (for expressions) ``div(m grad u)``.
+
+    ``grad(x) -> (n, dim)``; ``flux(x, normal, m)`` is ``n . m grad u`` (outward normal derivative
+    times the mobility), used for Neumann data; ``source(x)`` is ``-div(m grad u)`` where known.
+    """
+
+    u: Callable[[Array], Array]
+    grad: Callable[[Array], Array] | None = None
+    source: Callable[[Array], Array] | None = None
+    flux: Callable[[Array, Array], Array] | None = None
+    description: str = ""
+
+
+def _clean(expr: str) -> str:
+    return re.sub(r"\b(np|numpy|math)\.", "", str(expr))
+
+
+def _sympify(expr: str, key: str):
+    import sympy as sp
+
+    x, y, z = sp.symbols("x y z", real=True)
+    text = _clean(expr)
+    names = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", text))
+    unknown = sorted(n for n in names if n not in _ALLOWED_NAMES)
+    if unknown:
+        raise ValueError(f"{key}: unknown name(s) {', '.join(unknown)} in expression {expr!r}; "
+                         "use x, y, z and numpy functions (sin, exp, sqrt, where, ...)")
+    local = {"x": x, "y": y, "z": z, "pi": sp.pi, "e": sp.E, "arctan": sp.atan, "arctan2": sp.atan2,
+             "abs": sp.Abs, "where": lambda c, a, b: sp.Piecewise((a, c), (b, True)),
+             "minimum": sp.Min, "maximum": sp.Max, "heaviside": sp.Heaviside, "sign": sp.sign}
+    try:
+        return sp.sympify(text, locals=local), (x, y, z)
+    except (sp.SympifyError, SyntaxError, TypeError) as err:
+        raise ValueError(f"{key}: cannot parse expression {expr!r}: {err}") from None
+
+
+def _lambdify(e, syms, dim: int) -> Callable[[Array], Array]:
+    import sympy as sp
+
+    f = sp.lambdify(syms, e, modules=["numpy"])
+
+    def call(X: Array) -> Array:
+        X = np.atleast_2d(X)
+        cols = [X[:, a] if a < X.shape[1] else np.zeros(len(X)) for a in range(3)]
+        return np.broadcast_to(np.asarray(f(*cols), dtype=np.float64), (len(X),)).copy()
+
+    return call
+
+
+def expression_function(expr: str | float, key: str, dim: int) -> Callable[[Array], Array]:
+    """A numpy function of the points from a number or an expression string in x, y, z."""
+    if isinstance(expr, (int, float)):
+        val = float(expr)
+        return lambda X: np.full(len(np.atleast_2d(X)), val)
+    e, syms = _sympify(expr, key)
+    return _lambdify(e, syms, dim)
+
+
+def expression_solution(expr: str, dim: int, mobility: str | float = 1.0,
+                        key: str = "exact.solution") -> ExactSolution:
+    """Exact solution from an expression; gradient and ``-div(m grad u)`` symbolically (sympy)."""
+    import sympy as sp
+
+    e, syms = _sympify(expr, key)
+    m = sp.Float(mobility) if isinstance(mobility, (int, float)) else _sympify(mobility, "physics.permeability")[0]
+    g = [sp.diff(e, syms[a]) for a in range(dim)]
+    src = -sum(sp.diff(m * g[a], syms[a]) for a in range(dim))
+    gf = [_lambdify(ga, syms, dim) for ga in g]
+    mf = _lambdify(m, syms, dim)
+
+    def grad(X: Array) -> Array:
+        return np.stack([f(X) for f in gf], axis=1)
+
+    def flux(X: Array, n: Array) -> Array:
+        return mf(X) * np.einsum("ij,ij->i", grad(X), np.atleast_2d(n)[:, :dim])
+
+    return ExactSolution(u=_lambdify(e, syms, dim), grad=grad, source=_lambdify(sp.simplify(src), syms, dim),
+                         flux=flux, description=f"u = {expr}")
+
+
+def _cosh_over_sinh(a: Array, b: float) -> Array:
+    """cosh(a) / sinh(b) for 0 <= a <= b without overflow."""
+    return np.exp(a - b) * (1.0 + np.exp(-2.0 * a)) / (1.0 - np.exp(-2.0 * b))
+
+
+def dirichlet_series(L: float = 1.0, H: float = 1.0, psi=(1.0, 0.0, 0.0, 0.0), origin=(0.0, 0.0),
+                     terms: int = 2001) -> ExactSolution:
+    """Series solution (4.82) of Laplace's equation with constant values on the four sides.
+
+    ``psi = (psi_1, psi_2, psi_3, psi_4)`` on y = 0, x = L, y = H, x = 0. At boundary points the exact
+    boundary values are returned (the mean of the two sides at a corner), not the slowly converging
+    series.
+    """
+    p1, p2, p3, p4 = (float(v) for v in psi)
+    ox, oy = origin
+    nn = np.arange(1, terms + 1, 2, dtype=np.float64)  # odd n
+
+    def u(X: Array) -> Array:
+        X = np.atleast_2d(X)
+        xs, ys = X[:, 0] - ox, X[:, 1] - oy
+        out = np.zeros(len(X))
+        for k0 in range(0, nn.size, 256):
+            n = nn[None, k0:k0 + 256]
+            a, b = n * np.pi / L, n * np.pi / H
+            c = 4.0 / (n * np.pi)
+            xx, yy = np.clip(xs, 0, L)[:, None], np.clip(ys, 0, H)[:, None]
+            rH = n * np.pi * H / L
+            rL = n * np.pi * L / H
+            out += np.sum(c * np.sin(a * xx) * (p1 * _ratio(a * (H - yy), rH) + p3 * _ratio(a * yy, rH))
+                          + c * np.sin(b * yy) * (p2 * _ratio(b * xx, rL) + p4 * _ratio(b * (L - xx), rL)),
+                          axis=1)
+        tol = 1e-12 * max(L, H)
+        on = [np.abs(ys) <= tol, np.abs(xs - L) <= tol, np.abs(ys - H) <= tol, np.abs(xs) <= tol]
+        vals = [p1, p2, p3, p4]
+        cnt = sum(o.astype(float) for o in on)
+        bsum = sum(o * v for o, v in zip(on, vals))
+        bnd = cnt > 0
+        out[bnd] = bsum[bnd] / cnt[bnd]
+        return out
+
+    return ExactSolution(u=u, description=f"series (4.82), psi = {psi}, L = {L}, H = {H}")
+
+
+def _ratio(a: Array, b: Array) -> Array:
+    """sinh(a)/sinh(b), elementwise with broadcasting, 0 <= a <= b, overflow-free."""
+    return np.exp(a - b) * (1.0 - np.exp(-2.0 * a)) / (1.0 - np.exp(-2.0 * b))
+
+
+def mixed_series(L: float = 1.0, H: float = 1.0, psi=(150.0, 90.0, 150.0, 200.0), origin=(0.0, 0.0),
+                 terms: int = 2000) -> ExactSolution:
+    """Series solution (4.83): ``u = psi_1`` on y = 0, outward fluxes psi_2 (x = L), psi_3 (y = H),
+    psi_4 (x = 0). Defaults are the thesis' values (psi_1 = 150, psi_2 = 90, psi_3 = 150,
+    psi_4 = 200)."""
+    p1, p2, p3, p4 = (float(v) for v in psi)
+    ox, oy = origin
+    lam = (2.0 * np.arange(1, terms + 1) - 1.0) * np.pi / (2.0 * H)
+
+    def u(X: Array) -> Array:
+        X = np.atleast_2d(X)
+        xs, ys = np.clip(X[:, 0] - ox, 0, L), np.clip(X[:, 1] - oy, 0, H)
+        out = p1 + p3 * ys
+        for k0 in range(0, lam.size, 256):
+            lm = lam[None, k0:k0 + 256]
+            xx, yy = xs[:, None], ys[:, None]
+            coef = 2.0 / (H * lm * lm)
+            out = out + np.sum(coef * (p2 * _cosh_over_sinh(lm * xx, lm * L)
+                                       + p4 * _cosh_over_sinh(lm * (L - xx), lm * L)) * np.sin(lm * yy), axis=1)
+        return out
+
+    def flux(X: Array, n: Array) -> Array:
+        # outward normal derivative from the face data: grad u = (psi_2 | -psi_4, psi_3) on the faces
+        X = np.atleast_2d(X)
+        n = np.atleast_2d(n)
+        xs, ys = X[:, 0] - ox, X[:, 1] - oy
+        tol = 1e-9 * max(L, H)
+        gx = np.where(np.abs(xs - L) <= tol, p2, np.where(np.abs(xs) <= tol, -p4, 0.0))
+        gy = np.where(np.abs(ys - H) <= tol, p3, 0.0)
+        return n[:, 0] * gx + n[:, 1] * gy
+
+    return ExactSolution(u=u, flux=flux, source=lambda X: np.zeros(len(np.atleast_2d(X))),
+                         description=f"series (4.83), psi = {psi}, L = {L}, H = {H}")
+
+
+#: named series solutions usable as ``[exact] solution = "series-4.82"``
+SERIES = {"series-4.82": dirichlet_series, "series-4.83": mixed_series}

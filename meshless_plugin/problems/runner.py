@@ -1,0 +1,213 @@
+"""Run a scene: build the cloud, assemble, solve with PETSc, measure error and time.
+
+:func:`run_scene` returns the result record that ``python -m meshless_plugin run`` writes as JSON
+(keys ``scene, method, n_dofs, n_ranks, error.{l2_rel, l2, max_abs}, times.{assemble, setup, solve,
+total}, solver.{iterations, converged, reason}``, plus ``nnz``, ``memory``, ``diagnostics``).
+Only what the task needs is built: the ``operator`` task assembles no right-hand side and runs no
+solver; no per-pair tables are stored; diagnostics are counts gathered while assembling.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from .._mpi import raise_collectively
+from .._petsc import pushed_options, unused_options
+from ..cloud import PointCloud, create_box_cloud
+from ..kernels import get_kernel
+from ..operators import assemble_isotropic, create_vector
+from .exact import ExactSolution, SERIES, expression_function, expression_solution
+from .scene import Scene, SceneError
+
+__all__ = ["run_scene", "build_cloud", "exact_solution_of", "relative_l2_error", "l2_error",
+           "DEFAULT_SOLVER"]
+
+#: solver used when a scene gives none: GMRES + BoomerAMG to a tight tolerance
+DEFAULT_SOLVER = {"ksp_type": "gmres", "ksp_gmres_restart": 200, "pc_type": "hypre",
+                  "pc_hypre_type": "boomeramg", "ksp_rtol": 1e-10, "ksp_atol": 1e-50, "ksp_max_it": 2000}
+
+
+def build_cloud(scene: Scene, comm: Any) -> PointCloud:
+    """The point cloud of a scene's ``[domain]`` and ``[particles]``."""
+    p = scene.particles
+    support = get_kernel(scene.method["kernel"]).support
+    return create_box_cloud(scene.domain["box"], p["n"], smoothing_factor=float(p["smoothing_factor"]),
+                            perturbation=float(p["perturbation"]), seed=int(p["seed"]),
+                            kernel_support=support, comm=comm, rotation=np.deg2rad(float(p["rotation"])))
+
+
+def exact_solution_of(scene: Scene) -> ExactSolution | None:
+    """The scene's exact solution, with symbolic gradient and source for expressions."""
+    sol = scene.exact.get("solution")
+    if sol is None:
+        return None
+    if sol in SERIES:
+        box = np.asarray(scene.domain["box"], float)
+        kw = {"L": box[0, 1] - box[0, 0], "H": box[1, 1] - box[1, 0], "origin": tuple(box[:, 0])}
+        if "psi" in scene.exact:
+            kw["psi"] = tuple(scene.exact["psi"])
+        return SERIES[sol](**kw)
+    return expression_solution(sol, scene.dim, mobility=scene.physics["permeability"])
+
+
+def l2_error(cloud: PointCloud, e: npt.ArrayLike) -> float:
+    """Volume-weighted L2 norm of owned values, Eq. (4.77)."""
+    e = np.asarray(e)[: cloud.n_owned]
+    V = cloud.volume[: cloud.n_owned]
+    num = cloud.comm.allreduce(float(np.sum(V * e * e)))
+    den = cloud.comm.allreduce(float(np.sum(V)))
+    return float(np.sqrt(num / den))
+
+
+def relative_l2_error(cloud: PointCloud, u: npt.ArrayLike, u_ref: npt.ArrayLike) -> float:
+    """Eq. (4.81): volume-weighted L2 norm of the pointwise relative error.
+
+    Where the reference vanishes somewhere (pointwise relative error undefined), the normalised
+    error ``||u - u_ref|| / ||u_ref||`` is returned instead (reported as ``l2_norm_rel`` too).
+    """
+    u = np.asarray(u)[: cloud.n_owned]
+    r = np.asarray(u_ref)[: cloud.n_owned]
+    zero = cloud.comm.allreduce(int(np.sum(np.abs(r) <= 1e-300)))
+    if zero:
+        return l2_error(cloud, u - r) / max(l2_error(cloud, r), 1e-300)
+    return l2_error(cloud, (u - r) / r)
+
+
+def _field(scene: Scene, key: str, value: Any, cloud: PointCloud) -> npt.NDArray[np.float64]:
+    try:
+        f = expression_function(value, key, cloud.dim)
+    except ValueError as err:
+        raise SceneError(str(err)) from None
+    return f(cloud.x)
+
+
+def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[str, Any]:
+    """Solve (or apply the operator of) a scene and return its result record."""
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    t_start = time.perf_counter()
+    m_cfg = scene.method
+    cloud = build_cloud(scene, comm)
+    n = cloud.n_owned
+    xo = cloud.x[:n]
+    perm = _field(scene, "[physics] permeability", scene.physics["permeability"], cloud)
+    exact = exact_solution_of(scene)
+    b = scene.boundary
+    dmask = cloud.boundary_mask(b["dirichlet"])[:n] if scene.task == "solve" and b["dirichlet"] else None
+    nmask = cloud.boundary_mask(b["neumann"])[:n] if scene.task == "solve" and b["neumann"] else None
+    if dmask is not None and nmask is not None:
+        nmask = nmask & ~dmask  # corners shared with a Dirichlet side are Dirichlet
+    t0 = time.perf_counter()
+    op = assemble_isotropic(cloud, perm, scheme=m_cfg["scheme"], kernel=m_cfg["kernel"],
+                            gradient=m_cfg["gradient"], dirichlet=dmask, neumann=nmask,
+                            gamma_star_fallback=m_cfg["gamma_star_fallback"],
+                            normalization=m_cfg["normalization"])
+    result: dict[str, Any] = {
+        "scene": scene.name, "task": scene.task,
+        "method": {"scheme": op.scheme, "kernel": op.kernel, "gradient": op.gradient,
+                   "smoothing_factor": cloud.smoothing_factor,
+                   "layout": scene.particles["layout"]},
+        "n_dofs": cloud.n_global, "n_ranks": comm.size, "nnz": op.nnz,
+    }
+    A = op.A
+    diagnostics = {"n_gamma_star_fallback": op.n_fallback,
+                   "mean_neighbours": op.nnz / cloud.n_global - 1.0,
+                   "time_neighbours": comm.allreduce(op.time_neighbours, op=MPI.MAX),
+                   "time_matrix": comm.allreduce(op.time_assemble, op=MPI.MAX)}
+    if scene.task == "operator":
+        u = exact.u(cloud.x)
+        if exact.source is None:
+            raise SceneError("[exact] solution: task 'operator' needs an expression with a known Laplacian")
+        uv = create_vector(comm, u[:n], cloud.n_global)
+        y = A.createVecLeft()
+        A.mult(uv, y)
+        t1 = time.perf_counter()
+        e = y.getArray(readonly=True) - exact.source(xo)  # A ~ -div(m grad u) = source
+        result["error"] = {"l2": l2_error(cloud, e),
+                           "max_abs": float(comm.allreduce(float(np.max(np.abs(e))) if n else 0.0, op=MPI.MAX)),
+                           "l2_rel": l2_error(cloud, e) / max(l2_error(cloud, exact.source(xo)), 1e-300)}
+        result["times"] = {"assemble": t1 - t0, "setup": 0.0, "solve": 0.0}
+        result["solver"] = {"iterations": 0, "converged": True, "reason": "not solved (task operator)"}
+        for v in (uv, y):
+            v.destroy()
+    else:
+        rhs = np.zeros(n)
+        src = scene.physics.get("source")
+        interior = op.row_kind == 0
+        if src is not None:
+            rhs[interior] = _field(scene, "[physics] source", src, cloud)[:n][interior]
+        elif exact is not None and exact.source is not None:
+            rhs[interior] = exact.source(xo[interior])
+        drows = op.row_kind == 1
+        if drows.any():
+            if "dirichlet_value" in b:
+                rhs[drows] = _field(scene, "[boundary] dirichlet_value", b["dirichlet_value"], cloud)[:n][drows]
+            else:
+                rhs[drows] = exact.u(xo[drows])
+        nrows = op.row_kind == 2
+        if nrows.any():
+            if "neumann_value" in b:
+                g = _field(scene, "[boundary] neumann_value", b["neumann_value"], cloud)[:n][nrows]
+            else:
+                if exact.flux is None:
+                    raise SceneError("[boundary] neumann_value is needed: the exact solution has no flux")
+                g = exact.flux(xo[nrows], cloud.normal[:n][nrows])
+            rhs[nrows] = g / cloud.h[:n][nrows]  # rows of Eq. (4.85) are divided by h_I
+        bvec = create_vector(comm, rhs, cloud.n_global)
+        xvec = A.createVecRight()
+        t1 = time.perf_counter()
+        options = dict(scene.solver) if scene.solver else dict(DEFAULT_SOLVER)
+        ksp = PETSc.KSP().create(comm)
+        with pushed_options(prefix, options):
+            ksp.setOptionsPrefix(prefix)
+            ksp.setOperators(A)
+            ksp.setFromOptions()
+            ksp.setUp()
+            t2 = time.perf_counter()
+            ksp.solve(bvec, xvec)
+            unused = unused_options(prefix, options)  # after the solve: -ksp_view etc. count too
+        if unused:
+            ksp.destroy()
+            raise SceneError(f"[solver] unknown or unused PETSc option(s): {', '.join(unused)} "
+                             f"(ksp_type = {options.get('ksp_type', 'default')}, "
+                             f"pc_type = {options.get('pc_type', 'default')})")
+        t3 = time.perf_counter()
+        reason = ksp.getConvergedReason()
+        reason_name = next((k for k, v in vars(PETSc.KSP.ConvergedReason).items()
+                            if isinstance(v, int) and v == reason and not k.startswith("_")), str(reason))
+        uh = np.array(xvec.getArray(readonly=True))
+        result["solver"] = {"iterations": int(ksp.getIterationNumber()), "converged": bool(reason > 0),
+                            "reason": reason_name, "ksp_type": ksp.getType(),
+                            "pc_type": ksp.getPC().getType(),
+                            "residual_norm": float(ksp.getResidualNorm())}
+        result["times"] = {"assemble": t1 - t0, "setup": t2 - t1, "solve": t3 - t2}
+        if exact is not None:
+            ue = exact.u(xo)
+            err = uh - ue
+            result["error"] = {
+                "l2_rel": relative_l2_error(cloud, uh, ue),
+                "l2_norm_rel": l2_error(cloud, err) / max(l2_error(cloud, ue), 1e-300),
+                "l2": l2_error(cloud, err),
+                "max_abs": float(comm.allreduce(float(np.max(np.abs(err))) if n else 0.0, op=MPI.MAX)),
+            }
+        umin = comm.allreduce(float(uh.min()) if n else np.inf, op=MPI.MIN)
+        umax = comm.allreduce(float(uh.max()) if n else -np.inf, op=MPI.MAX)
+        diagnostics.update({"solution_min": umin, "solution_max": umax})
+        result["_solution"] = uh  # owned values, removed before writing JSON
+        ksp.destroy()
+        for v in (bvec, xvec):
+            v.destroy()
+    op.destroy()
+    result["times"]["total"] = time.perf_counter() - t_start
+    result["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in result["times"].items()}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+    result["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
+    result["diagnostics"] = diagnostics
+    result["_cloud"] = cloud
+    return result

@@ -1,0 +1,238 @@
+"""Scenes: TOML files that describe one Darcy problem and how to solve it.
+
+A scene is read with :func:`load_scene` and validated against :data:`SCHEMA` before anything is
+built: an unknown key or value, a missing field or a wrong type stops with a ``SceneError`` that names
+the key (``[method] scheme``), so nothing is computed or written for a wrong scene.
+
+Keys (``*`` = required)::
+
+    name*                      text
+    task                       "solve" (default) | "operator" (apply the operator to the exact field)
+    [domain]   box*            [[xmin, xmax], [ymin, ymax](, [zmin, zmax])]
+    [particles] layout         "grid" (default) | "perturbed"
+               n*              [nx, ny(, nz)] particles per direction, boundary included
+               perturbation    fraction of the spacing (default 0.1 for "perturbed")
+               seed            integer (default 0)
+               smoothing_factor  f of h = f h_p (default 1.2)
+               rotation        degrees, 2D only (rotated patch of section 4.4.2)
+    [physics]  permeability    number or numpy expression in x, y, z (default 1)
+               source          number or expression (default: -div(K grad u) of [exact] if given, else 0)
+    [exact]    solution        numpy expression in x, y, z, or "series-4.82" / "series-4.83"
+               psi             the four side values of the series [psi_1, psi_2, psi_3, psi_4]
+    [boundary] dirichlet       list of sides or "all" (default "all" for task "solve")
+               neumann         list of sides
+               dirichlet_value number or expression (default: [exact] solution)
+               neumann_value   number or expression, the outward flux n.K grad u (default: from [exact])
+    [method]   scheme          "m-sph" (default) | "m-sph-harmonic" | "schwaiger" | "brookshaw" |
+                               "brookshaw-corrected"
+               kernel          "cubic" (default) | "quintic" | "wendland-c2"
+               gradient        "standard" (2.31, default) | "normalized-full" (2.32) |
+                               "normalized" (2.33) | "normalized-pair" (2.34)
+               gamma_star_fallback  "keep-nt" (default) | "thesis"
+               normalization   "trace-inverse" | "inverse-trace" (default per scheme, see operators)
+    [solver]   PETSc options without the leading dash (ksp_type, pc_type, ksp_rtol, ...)
+    [output]   vtu             path of a VTU file with the particle fields (optional)
+               png             path of a PNG picture of the solution and error (optional)
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "SCHEMA", "SIDES"]
+
+SIDES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
+SCHEMES = ("m-sph", "m-sph-harmonic", "schwaiger", "brookshaw", "brookshaw-corrected")
+KERNEL_NAMES = ("cubic", "quintic", "wendland-c2")
+GRADIENT_NAMES = ("standard", "normalized-full", "normalized", "normalized-pair",
+                  "2.31", "2.32", "2.33", "2.34")
+
+
+class SceneError(ValueError):
+    """A scene that is wrong: names the offending key."""
+
+
+def _num_or_expr(v: Any) -> bool:
+    return isinstance(v, (int, float, str)) and not isinstance(v, bool)
+
+
+#: section -> key -> (check, description); ``None`` section key means a top-level key
+SCHEMA: dict[str | None, dict[str, tuple[Any, str]]] = {
+    None: {"name": (str, "a text"), "task": (("solve", "operator"), "'solve' or 'operator'")},
+    "domain": {"box": ("box", "[[xmin, xmax], [ymin, ymax](, [zmin, zmax])]")},
+    "particles": {
+        "layout": (("grid", "perturbed"), "'grid' or 'perturbed'"),
+        "n": ("intlist", "a list of integers >= 2, one per direction"),
+        "perturbation": ("fraction", "a number in [0, 0.5)"),
+        "seed": (int, "an integer"),
+        "smoothing_factor": ("positive", "a positive number"),
+        "rotation": ("number", "a number (degrees)"),
+    },
+    "physics": {"permeability": (_num_or_expr, "a number or an expression in x, y, z"),
+                "source": (_num_or_expr, "a number or an expression in x, y, z")},
+    "exact": {"solution": (str, "an expression in x, y, z or 'series-4.82' / 'series-4.83'"),
+              "psi": ("numlist4", "four numbers [psi_1, psi_2, psi_3, psi_4]")},
+    "boundary": {"dirichlet": ("sides", "a list of sides (xmin ... zmax) or 'all'"),
+                 "neumann": ("sides", "a list of sides (xmin ... zmax) or 'all'"),
+                 "dirichlet_value": (_num_or_expr, "a number or an expression"),
+                 "neumann_value": (_num_or_expr, "a number or an expression")},
+    "method": {"scheme": (SCHEMES, " | ".join(SCHEMES)), "kernel": (KERNEL_NAMES, " | ".join(KERNEL_NAMES)),
+               "gradient": (GRADIENT_NAMES, " | ".join(GRADIENT_NAMES[:4])),
+               "gamma_star_fallback": (("keep-nt", "thesis"), "'keep-nt' or 'thesis'"),
+               "normalization": (("trace-inverse", "inverse-trace"), "'trace-inverse' or 'inverse-trace'")},
+    "solver": {},  # free PETSc options, checked against PETSc after the solve
+    "output": {"vtu": (str, "a file path"), "png": (str, "a file path")},
+}
+
+
+def _check(section: str | None, key: str, value: Any) -> None:
+    where = f"[{section}] {key}" if section else key
+    check, desc = SCHEMA[section][key]
+    ok = True
+    if isinstance(check, tuple):
+        ok = isinstance(value, str) and value in check
+    elif check is str:
+        ok = isinstance(value, str)
+    elif check is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif callable(check) and not isinstance(check, str):
+        ok = bool(check(value))
+    elif check == "number":
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    elif check == "positive":
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+    elif check == "fraction":
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < 0.5
+    elif check == "intlist":
+        ok = isinstance(value, list) and 1 <= len(value) <= 3 and all(
+            isinstance(v, int) and not isinstance(v, bool) and v >= 2 for v in value)
+    elif check == "numlist4":
+        ok = isinstance(value, list) and len(value) == 4 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    elif check == "sides":
+        ok = value == "all" or (isinstance(value, list) and all(v in SIDES for v in value))
+    elif check == "box":
+        ok = (isinstance(value, list) and 1 <= len(value) <= 3 and all(
+            isinstance(r, list) and len(r) == 2 and all(isinstance(v, (int, float)) for v in r)
+            and r[1] > r[0] for r in value))
+    if not ok:
+        raise SceneError(f"{where} = {value!r} is not valid: expected {desc}")
+
+
+@dataclass
+class Scene:
+    """A validated scene (the TOML tables as dictionaries, with defaults filled in)."""
+
+    name: str
+    task: str
+    domain: dict[str, Any]
+    particles: dict[str, Any]
+    physics: dict[str, Any]
+    exact: dict[str, Any]
+    boundary: dict[str, Any]
+    method: dict[str, Any]
+    solver: dict[str, Any]
+    output: dict[str, Any]
+    path: str | None = None
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def dim(self) -> int:
+        return len(self.domain["box"])
+
+
+def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
+    """Validate a scene dictionary (as read from TOML) and fill in the defaults."""
+    if not isinstance(data, dict):
+        raise SceneError("a scene must be a TOML table")
+    for key, value in data.items():
+        if key in SCHEMA and key is not None:
+            if not isinstance(value, dict):
+                raise SceneError(f"[{key}] must be a table, got {value!r}")
+            if key == "solver":
+                for k, v in value.items():
+                    if not isinstance(v, (str, int, float, bool)):
+                        raise SceneError(f"[solver] {k} = {v!r}: PETSc options take a number, text or true/false")
+                continue
+            for k, v in value.items():
+                if k not in SCHEMA[key]:
+                    raise SceneError(f"unknown key [{key}] {k}: allowed keys are {', '.join(SCHEMA[key])}")
+                _check(key, k, v)
+        elif key in SCHEMA[None]:
+            _check(None, key, value)
+        else:
+            allowed = list(SCHEMA[None]) + [f"[{s}]" for s in SCHEMA if s]
+            raise SceneError(f"unknown key {key!r}: allowed are {', '.join(allowed)}")
+    if "name" not in data:
+        raise SceneError("missing key name")
+    if "domain" not in data or "box" not in data["domain"]:
+        raise SceneError("missing key [domain] box")
+    if "particles" not in data or "n" not in data["particles"]:
+        raise SceneError("missing key [particles] n")
+    dim = len(data["domain"]["box"])
+    if len(data["particles"]["n"]) != dim:
+        raise SceneError(f"[particles] n has {len(data['particles']['n'])} entries but [domain] box "
+                         f"has {dim} directions")
+    task = data.get("task", "solve")
+    particles = {"layout": "grid", "seed": 0, "smoothing_factor": 1.2, "rotation": 0.0,
+                 **data.get("particles", {})}
+    particles.setdefault("perturbation", 0.1 if particles["layout"] == "perturbed" else 0.0)
+    if particles["layout"] == "grid" and particles["perturbation"]:
+        raise SceneError("[particles] perturbation is set but layout = 'grid': use layout = 'perturbed'")
+    if particles["rotation"] and dim != 2:
+        raise SceneError("[particles] rotation is only supported in 2D")
+    exact = dict(data.get("exact", {}))
+    boundary = dict(data.get("boundary", {}))
+    if task == "solve":
+        boundary.setdefault("dirichlet", [] if boundary.get("neumann") else "all")
+    for k in ("dirichlet", "neumann"):
+        if boundary.get(k) == "all":
+            boundary[k] = list(SIDES[: 2 * dim])
+        boundary.setdefault(k, [])
+        bad = [s for s in boundary[k] if SIDES.index(s) >= 2 * dim]
+        if bad:
+            raise SceneError(f"[boundary] {k} names side(s) {', '.join(bad)} that a {dim}D box does not have")
+    if task == "solve" and not boundary["dirichlet"] and not boundary["neumann"]:
+        raise SceneError("[boundary] a 'solve' scene needs dirichlet and/or neumann sides")
+    if task == "solve" and not boundary["dirichlet"]:
+        raise SceneError("[boundary] dirichlet: a pure Neumann problem is singular; give at least one Dirichlet side")
+    if task == "operator" and "solution" not in exact:
+        raise SceneError("missing key [exact] solution: task = 'operator' applies the operator to it")
+    if boundary["dirichlet"] and "dirichlet_value" not in boundary and "solution" not in exact:
+        raise SceneError("[boundary] dirichlet_value is missing and there is no [exact] solution to take it from")
+    if boundary["neumann"] and "neumann_value" not in boundary and "solution" not in exact:
+        raise SceneError("[boundary] neumann_value is missing and there is no [exact] solution to take it from")
+    if str(exact.get("solution", "")).startswith("series-"):
+        if exact["solution"] not in ("series-4.82", "series-4.83"):
+            raise SceneError(f"[exact] solution = {exact['solution']!r}: known series are series-4.82, series-4.83")
+        if dim != 2:
+            raise SceneError("[exact] the series solutions (4.82), (4.83) are 2D")
+        if "permeability" in data.get("physics", {}) and data["physics"]["permeability"] != 1:
+            raise SceneError("[physics] permeability must be 1 with the series solutions (4.82)/(4.83)")
+    elif "psi" in exact:
+        raise SceneError("[exact] psi is only used with solution = 'series-4.82' or 'series-4.83'")
+    method = {"scheme": "m-sph", "kernel": "cubic", "gradient": "standard",
+              "gamma_star_fallback": "keep-nt", "normalization": None, **data.get("method", {})}
+    solver = dict(data.get("solver", {}))
+    return Scene(name=data["name"], task=task, domain=dict(data["domain"]), particles=particles,
+                 physics={"permeability": 1.0, **data.get("physics", {})}, exact=exact,
+                 boundary=boundary, method=method, solver=solver, output=dict(data.get("output", {})),
+                 path=path, raw=data)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as err:
+        raise SceneError(f"cannot read scene {str(p)!r}: {err.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{p}: not valid TOML: {err}") from None
+    return parse_scene(data, str(p))

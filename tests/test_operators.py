@@ -1,0 +1,129 @@
+"""Isotropic meshless operators: linear exactness, quadratic exactness, convergence."""
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from meshless_plugin.cloud import create_box_cloud
+from meshless_plugin.operators import assemble_isotropic, create_vector
+from meshless_plugin.problems.runner import l2_error
+
+
+def apply(op, u):
+    c = op.cloud
+    v = create_vector(c.comm, u[: c.n_owned], c.n_global)
+    y = op.A.createVecLeft()
+    op.A.mult(v, y)
+    out = y.getArray().copy()
+    v.destroy()
+    y.destroy()
+    return out
+
+
+@pytest.mark.parametrize("scheme", ["schwaiger", "m-sph", "m-sph-harmonic"])
+@pytest.mark.parametrize("layout", [(1.2, 0.0), (1.2, 0.1), (1.2, 0.3), (2.002, 0.3), (0.5005, 0.0)])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_linear_fields_have_zero_laplacian_everywhere(comm, scheme, layout, dim):
+    f, pert = layout
+    n = [21, 21] if dim == 2 else [8, 8, 8]
+    c = create_box_cloud([[2.0, 3.0]] * dim, n, smoothing_factor=f, perturbation=pert, seed=2, comm=comm)
+    rng = np.random.default_rng(0)
+    m = 1.0 + 0.0 * c.x[:, 0] if scheme != "m-sph-harmonic" else np.exp(rng.normal(size=c.n_local) * 0 + c.x[:, 0])
+    op = assemble_isotropic(c, m, scheme)
+    a = np.array([3.0, -2.0, 1.5][:dim])
+    r = apply(op, 0.7 + c.x @ a)
+    if scheme == "m-sph-harmonic":
+        # with variable mobility a linear field has div(m grad u) = grad m . a != 0; use m = const
+        op.destroy()
+        op = assemble_isotropic(c, 2.5, scheme)
+        r = apply(op, 0.7 + c.x @ a)
+    op.destroy()
+    assert np.abs(r).max() < 1e-10 * max(1.0, float(np.max(np.abs(a)))), np.abs(r).max()
+
+
+@pytest.mark.parametrize("scheme", ["schwaiger", "m-sph"])
+@pytest.mark.parametrize("f", [1.001, 1.2, 2.002])
+def test_quadratics_exact_in_the_interior_of_a_lattice(comm, scheme, f):
+    c = create_box_cloud([[2.0, 3.0], [2.0, 3.0]], [21, 21], smoothing_factor=f, comm=comm)
+    op = assemble_isotropic(c, 1.0, scheme)
+    x = c.x[: c.n_owned]
+    R = 2.0 * f * c.spacing[0]
+    inner = np.all((x - 2.0 > R) & (3.0 - x > R), axis=1)
+    for u, lap in [(c.x[:, 0] ** 2 + c.x[:, 1] ** 2, 4.0), (c.x[:, 0] * c.x[:, 1], 0.0),
+                   (3 * c.x[:, 0] ** 2 - c.x[:, 1] ** 2 + c.x[:, 0] * c.x[:, 1], 4.0)]:
+        r = -apply(op, u) - lap
+        assert np.abs(r[inner]).max() < 1e-9
+    op.destroy()
+
+
+def _solve(op, rhs):
+    c = op.cloud
+    b = create_vector(c.comm, rhs, c.n_global)
+    x = op.A.createVecRight()
+    ksp = PETSc.KSP().create(c.comm)
+    ksp.setOperators(op.A)
+    ksp.setType("gmres")
+    ksp.setGMRESRestart(200)
+    ksp.getPC().setType("hypre")
+    ksp.setTolerances(rtol=1e-12, max_it=1000)
+    ksp.solve(b, x)
+    assert ksp.getConvergedReason() > 0
+    out = x.getArray().copy()
+    for o in (ksp, b, x):
+        o.destroy()
+    return out
+
+
+@pytest.mark.parametrize("scheme,pert", [("m-sph", 0.0), ("m-sph", 0.2), ("schwaiger", 0.2),
+                                         ("m-sph-harmonic", 0.1)])
+def test_dirichlet_problem_converges_with_order_at_least_one(comm, scheme, pert):
+    errors, hs = [], []
+    for n in (11, 21, 41):
+        c = create_box_cloud([[0, 1], [0, 1]], [n, n], smoothing_factor=1.2, perturbation=pert, seed=1, comm=comm)
+        x = c.x[: c.n_owned]
+        ue = np.exp(x[:, 0]) * np.sin(x[:, 1]) + 2.0  # harmonic
+        d = c.boundary_mask()[: c.n_owned]
+        op = assemble_isotropic(c, 1.0, scheme, dirichlet=d)
+        uh = _solve(op, np.where(d, ue, 0.0))
+        op.destroy()
+        errors.append(l2_error(c, (uh - ue) / ue))
+        hs.append(1.0 / (n - 1))
+    order = np.polyfit(np.log(hs), np.log(errors), 1)[0]
+    assert order >= 1.0, (order, errors)
+
+
+def test_heterogeneous_mobility_manufactured_solution(comm):
+    """-div(m grad u) = g with m = 1 + x, u = x^2 y: M-SPH converges (order >= 1)."""
+    errs = []
+    for n in (11, 21, 41):
+        c = create_box_cloud([[0, 1], [0, 1]], [n, n], smoothing_factor=1.2, perturbation=0.1, seed=5,
+                             comm=comm)
+        x = c.x[: c.n_owned]
+        m = 1.0 + c.x[:, 0]
+        ue = 1 + x[:, 0] ** 2 * x[:, 1]
+        g = -(2 * x[:, 0] * x[:, 1] + (1 + x[:, 0]) * 2 * x[:, 1])
+        d = c.boundary_mask()[: c.n_owned]
+        for scheme in ("m-sph", "m-sph-harmonic"):
+            op = assemble_isotropic(c, m, scheme, dirichlet=d)
+            uh = _solve(op, np.where(d, ue, g))
+            op.destroy()
+            errs.append((scheme, n, l2_error(c, uh - ue)))
+    for scheme in ("m-sph", "m-sph-harmonic"):
+        e = [v for s, _, v in errs if s == scheme]
+        assert np.polyfit(np.log([0.1, 0.05, 0.025]), np.log(e), 1)[0] >= 1.0, e
+
+
+def test_neumann_rows_give_the_mixed_solution(comm):
+    """Mixed problem: Dirichlet at y = 0, Eq. (4.85) Neumann elsewhere, exact linear solution."""
+    c = create_box_cloud([[0, 1], [0, 1]], [15, 15], smoothing_factor=1.2, perturbation=0.2, seed=3, comm=comm)
+    x = c.x[: c.n_owned]
+    a = np.array([2.0, -1.0])
+    ue = 1.0 + x @ a
+    d = c.boundary_mask(["ymin"])[: c.n_owned]
+    nm = c.boundary_mask(["xmin", "xmax", "ymax"])[: c.n_owned] & ~d
+    op = assemble_isotropic(c, 3.0, "m-sph", dirichlet=d, neumann=nm)
+    flux = 3.0 * (c.normal[: c.n_owned] @ a)
+    rhs = np.where(d, ue, np.where(nm, flux / c.h[: c.n_owned], 0.0))
+    uh = _solve(op, rhs)
+    op.destroy()
+    assert np.abs(uh - ue).max() < 1e-8
