@@ -12,3 +12,6 @@ __all__ = [
     "create_vector",
     "vector_to_owned",
 ]
+from .mmpfa import TENSOR_SCHEMES, TensorOperator, as_tensor_field, assemble_mmpfa, check_tensor_field  # noqa: E402
+
+__all__ += ["TENSOR_SCHEMES", "TensorOperator", "as_tensor_field", "assemble_mmpfa", "check_tensor_field"]

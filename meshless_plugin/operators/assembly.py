@@ -12,17 +12,19 @@ __all__ = ["create_aij", "create_vector", "vector_to_owned"]
 
 
 def create_aij(comm: Any, n_owned: int, n_global: int, indptr: npt.NDArray[np.int64],
-               cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64]) -> PETSc.Mat:
+               cols: npt.NDArray[np.int64], vals: npt.NDArray[np.float64],
+               col_sizes: tuple[int, int] | None = None) -> PETSc.Mat:
     """Distributed AIJ (MPIAIJ; SeqAIJ on one rank) matrix from the CSR rows this rank owns.
 
+    ``col_sizes = (local, global)`` makes a rectangular matrix (default: square).
     Preallocation comes from the CSR itself (``MatCreateMPIAIJWithArrays``), so no entry is inserted
     outside the neighbour pattern and nothing is reallocated.
     """
     ii = np.ascontiguousarray(indptr, dtype=PETSc.IntType)
     jj = np.ascontiguousarray(cols, dtype=PETSc.IntType)
     aa = np.ascontiguousarray(vals, dtype=PETSc.ScalarType)
-    A = PETSc.Mat().createAIJ(size=((n_owned, n_global), (n_owned, n_global)), csr=(ii, jj, aa),
-                              comm=comm)
+    csize = col_sizes if col_sizes is not None else (n_owned, n_global)
+    A = PETSc.Mat().createAIJ(size=((n_owned, n_global), csize), csr=(ii, jj, aa), comm=comm)
     A.assemble()
     return A
 

@@ -3,6 +3,8 @@
 :func:`run_scene` returns the result record that ``python -m meshless_plugin run`` writes as JSON
 (keys ``scene, method, n_dofs, n_ranks, error.{l2_rel, l2, max_abs}, times.{assemble, setup, solve,
 total}, solver.{iterations, converged, reason}``, plus ``nnz``, ``memory``, ``diagnostics``).
+``times.total`` is what the method costs (``cloud + assemble + setup + solve``); ``times.wall`` also
+counts evaluating the exact solution and the errors.
 Only what the task needs is built: the ``operator`` task assembles no right-hand side and runs no
 solver; no per-pair tables are stored; diagnostics are counts gathered while assembling.
 """
@@ -94,6 +96,7 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
     t_start = time.perf_counter()
     m_cfg = scene.method
     cloud = build_cloud(scene, comm)
+    t_cloud = time.perf_counter() - t_start
     n = cloud.n_owned
     xo = cloud.x[:n]
     perm = _field(scene, "[physics] permeability", scene.physics["permeability"], cloud)
@@ -204,7 +207,10 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
         for v in (bvec, xvec):
             v.destroy()
     op.destroy()
-    result["times"]["total"] = time.perf_counter() - t_start
+    # total = what the method costs: cloud + assemble + setup + solve (not the exact solution/error)
+    result["times"]["cloud"] = t_cloud
+    result["times"]["total"] = t_cloud + sum(result["times"][k] for k in ("assemble", "setup", "solve"))
+    result["times"]["wall"] = time.perf_counter() - t_start
     result["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in result["times"].items()}
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
     result["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}

@@ -1,0 +1,233 @@
+r"""Meshless multi-point flux approximation (MMPFA) for full permeability tensors, section 4.3.
+
+``-div(K grad u)`` with a symmetric positive definite, heterogeneous, possibly discontinuous ``K``:
+
+* ``"mmpfa-scheme-i"``: Scheme I, Eq. (4.60): Brookshaw's form with ``K_I + K_J`` inside
+  ``(r_J - r_I)^T (K_I + K_J) gradW / |r|^2`` and the multiplier ``tr C / n`` of (4.28).
+* ``"mmpfa-scheme-ii"``: Scheme II, Eq. (4.61): Schwaiger's form with the tensor; the bracket of
+  (4.61) reduces to ``N . (K_I + K_J) g*``.
+* ``"mmpfa"``: Scheme III, Eqs. (4.62), (4.66)-(4.72): ``K = K_d + K_o`` (4.66); the diagonal part is
+  the two-point form (4.69) with the mean (4.70a) (``diagonal_mean="harmonic"``, default) or (4.70b)
+  (``"arithmetic"``); the off-diagonal part is the divergence (4.71) of the velocity
+  ``v_o = -K_o <grad u>`` with the corrected gradient (4.72), assembled as the product of distributed
+  matrices ``-D (K_o G)``, which gives the two-ring stencil without a second ghost layer.
+* ``"mmpfa-divergence"``: Remark 4.10 / Theorem 4.11: (4.71)-(4.72) applied to the whole tensor,
+  ``-D (K G)``. Consistent for any smooth tensor field, but not of two-point form.
+
+Notes
+-----
+* As in (4.64), (4.70a) prints ``[K_J^-1 + K_I^-1]^-1``, half the harmonic mean; we use twice the
+  harmonic mean, ``4 k_I k_J / (k_I + k_J)`` per component, which equals (4.70b) for equal values.
+* In (4.69) the diagonal tensor enters the two-point bracket as ``(r_J - r_I)^T K~_d gradW / |r|^2``,
+  and the correction vector is ``sum_J V_J [(r_J - r_I)^T K~_d gradW / |r|^2] (r_J - r_I)`` (which is
+  ``(k_I + k_J) N~`` of (4.44) for a constant scalar ``k``): with it the diagonal part is exact for
+  linear fields for any diagonal tensor field, and with (4.71)-(4.72) Scheme III reproduces linear
+  solutions for constant full tensors. The normalisation is ``n / tr Gamma*`` as for M-SPH.
+* The two-point form (4.69) is not consistent for an anisotropic diagonal tensor: for
+  ``u = x^T H x / 2`` on a lattice it gives ``H_xx (k_1 A + k_2 B) + H_yy (k_1 B + k_2 A)`` with the
+  kernel's fourth moments ``A, B`` (``B ~ 1/4``), not ``k_1 H_xx + k_2 H_yy``; measured: no
+  convergence (error 1.0e-2 at every resolution for -div(K grad u) = f with
+  ``K = diag(10 + (x+2)^2 + y^2, 2)``). With ``diagonal_part="consistent"`` (default) each row gets a
+  shape tensor ``P`` (a d(d+1)/2 linear system) so that ``q_J = b_J (e^T 2K_d,I e)(e^T P e)`` times
+  the pair mean's ratio reproduces the second moments ``2 K_d,I``; the pair means (4.70) still carry
+  the discontinuities. Where the system is singular (some boundary particles) the row falls back to
+  the printed form. ``diagonal_part="thesis"`` is the literal (4.69).
+* The meshless transmissibilities (4.63)/(4.88) of the assembled operator are
+  ``T_IJ = -A_IJ`` (:meth:`TensorOperator.transmissibilities`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from petsc4py import PETSc
+
+from .._mpi import raise_collectively
+from ..cloud import Neighbours, PointCloud, find_neighbours
+from ..kernels import get_kernel, gradient_id
+from . import _tensor_jit as jit
+from .assembly import create_aij
+from .isotropic import _status_message
+
+__all__ = ["TENSOR_SCHEMES", "TensorOperator", "assemble_mmpfa", "check_tensor_field", "as_tensor_field"]
+
+TENSOR_SCHEMES = {"mmpfa": jit.SCHEME_III, "mmpfa-scheme-i": jit.SCHEME_I, "mmpfa-scheme-ii": jit.SCHEME_II,
+                  "mmpfa-divergence": jit.SCHEME_DIV}
+
+
+@dataclass
+class TensorOperator:
+    """An assembled full-tensor operator (see :class:`~.isotropic.IsotropicOperator`)."""
+
+    A: PETSc.Mat
+    cloud: PointCloud
+    neighbours: Neighbours
+    scheme: str
+    kernel: str
+    gradient: str
+    row_kind: npt.NDArray[np.int8]
+    n_fallback: int
+    nnz: int
+    time_neighbours: float
+    time_assemble: float
+
+    def transmissibilities(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """Owned rows' meshless transmissibilities ``T_IJ = -A_IJ`` (J != I), Eqs. (4.63), (4.88):
+        ``(row global index, column global index, T)``."""
+        ai, aj, av = self.A.getValuesCSR()
+        rstart = self.A.getOwnershipRange()[0]
+        rows = rstart + np.repeat(np.arange(len(ai) - 1), np.diff(ai))
+        off = aj != rows
+        return rows[off], aj[off].astype(np.int64), -av[off]
+
+    def destroy(self) -> None:
+        if self.A is not None:
+            self.A.destroy()
+            self.A = None  # type: ignore[assignment]
+
+
+def as_tensor_field(K: Any, n: int, dim: int) -> npt.NDArray[np.float64]:
+    """Broadcast a scalar, a (dim,) diagonal, a (dim, dim) tensor or per-particle arrays to (n, dim, dim)."""
+    K = np.asarray(K, dtype=np.float64)
+    if K.ndim == 0:
+        return np.broadcast_to(K * np.eye(dim), (n, dim, dim)).copy()
+    if K.shape == (dim,):
+        return np.broadcast_to(np.diag(K), (n, dim, dim)).copy()
+    if K.shape == (dim, dim):
+        return np.broadcast_to(K, (n, dim, dim)).copy()
+    if K.shape == (n,):
+        return K[:, None, None] * np.eye(dim)
+    if K.shape == (n, dim):
+        return np.einsum("ni,ij->nij", K, np.eye(dim))
+    if K.shape == (n, dim, dim):
+        return np.ascontiguousarray(K)
+    raise ValueError(f"permeability of shape {K.shape} does not fit {n} particles in {dim}D")
+
+
+def check_tensor_field(cloud: PointCloud, K: npt.NDArray[np.float64], name: str = "permeability") -> None:
+    """Collective check: finite, symmetric and positive definite at every owned particle."""
+    Ko = K[: cloud.n_owned]
+    msg = None
+    finite = np.all(np.isfinite(Ko.reshape(len(Ko), -1)), axis=1)
+    sym = np.all(np.abs(Ko - np.transpose(Ko, (0, 2, 1))) <= 1e-12 * np.abs(Ko).max(axis=(1, 2))[:, None, None] + 1e-300, axis=(1, 2))
+    ev = np.full(len(Ko), -1.0)
+    ok = finite & sym
+    if ok.any():
+        ev[ok] = np.linalg.eigvalsh(Ko[ok]).min(axis=1)
+    bad = np.flatnonzero(~(ok & (ev > 0)))
+    if bad.size:
+        I = int(bad[0])
+        what = "not finite" if not finite[I] else ("not symmetric" if not sym[I] else
+                                                   f"not positive definite (smallest eigenvalue {ev[I]:.3g})")
+        msg = (f"{name} tensor at particle {int(cloud.global_index[I])} at {cloud.x[I].tolist()} is {what}: "
+               f"{Ko[I].tolist()}; {bad.size} particle(s) affected: K must be symmetric positive definite")
+    raise_collectively(cloud.comm, msg)
+
+
+def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str = "cubic",
+                   gradient: str = "standard", dirichlet: npt.ArrayLike | None = None,
+                   neumann: npt.ArrayLike | None = None, diagonal_mean: str = "harmonic",
+                   neighbours: Neighbours | None = None, diagonal_part: str = "consistent") -> TensorOperator:
+    """Assemble an MMPFA operator for ``-div(K grad u)`` into a distributed PETSc AIJ matrix.
+
+    ``K``: a scalar, a (dim,) or (dim, dim) constant, or (n_local,), (n_local, dim), (n_local, dim, dim)
+    values at all local particles (owned and ghosts). Rows as in :func:`~.isotropic.assemble_isotropic`.
+    """
+    if scheme not in TENSOR_SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r}: choose one of {', '.join(TENSOR_SCHEMES)}")
+    if diagonal_part not in ("consistent", "thesis"):
+        raise ValueError(f"diagonal_part must be 'consistent' or 'thesis', got {diagonal_part!r}")
+    if diagonal_mean not in ("harmonic", "arithmetic"):
+        raise ValueError(f"diagonal_mean must be 'harmonic' (4.70a) or 'arithmetic' (4.70b), got {diagonal_mean!r}")
+    k = get_kernel(kernel)
+    gdef = gradient_id(gradient)
+    comm = cloud.comm
+    dim = cloud.dim
+    Kf = as_tensor_field(K, cloud.n_local, dim)
+    check_tensor_field(cloud, Kf)
+    t0 = time.perf_counter()
+    if neighbours is None:
+        neighbours = find_neighbours(cloud, k.support)
+    t1 = time.perf_counter()
+    n = cloud.n_owned
+    kind = np.zeros(n, np.int64)
+    if neumann is not None:
+        kind[np.asarray(neumann, bool)[:n]] = 2
+    if dirichlet is not None:
+        kind[np.asarray(dirichlet, bool)[:n]] = 1
+    counts = np.diff(neighbours.indptr) + 1
+    ip = np.zeros(n + 1, np.int64)
+    np.cumsum(counts, out=ip[1:])
+    cols = np.empty(ip[-1], np.int64)
+    vals = np.empty(ip[-1])
+    gvals = np.empty(ip[-1] * dim)
+    status = np.zeros(n, np.int64)
+    fallback = np.zeros(n, np.int64)
+    sid = TENSOR_SCHEMES[scheme]
+    jit.assemble_tensor_rows(n, cloud.x, cloud.volume, cloud.h, Kf, cloud.global_index, neighbours.indptr,
+                             neighbours.indices, k.kid, k.sigma(dim), gdef, sid,
+                             jit.MEAN_HARMONIC if diagonal_mean == "harmonic" else jit.MEAN_ARITHMETIC,
+                             diagonal_part == "consistent", kind, np.ascontiguousarray(cloud.normal), ip, cols, vals, status, fallback,
+                             cols, gvals)
+    raise_collectively(comm, _status_message(cloud, status, scheme, kind))
+    A = create_aij(comm, n, cloud.n_global, ip, cols, vals)
+    Ko = Kf.copy()
+    if sid == jit.SCHEME_III:
+        for p in range(dim):
+            Ko[:, p, p] = 0.0
+    if sid in (jit.SCHEME_III, jit.SCHEME_DIV) and comm.allreduce(float(np.abs(Ko[:n]).max()) if n else 0.0) > 0.0:
+        A = _add_off_diagonal_part(A, cloud, ip, cols, gvals, Ko, kind)
+    t2 = time.perf_counter()
+    return TensorOperator(A=A, cloud=cloud, neighbours=neighbours, scheme=scheme, kernel=k.name,
+                          gradient=gradient, row_kind=kind.astype(np.int8),
+                          n_fallback=int(comm.allreduce(int(fallback.sum()))),
+                          nnz=int(A.getInfo()["nz_used"]), time_neighbours=t1 - t0, time_assemble=t2 - t1)
+
+
+def _add_off_diagonal_part(A, cloud, ip, cols, gvals, Ko, kind):
+    """``A += -D (K_o G)``, Eqs. (4.71)-(4.72); D only on scheme rows."""
+    comm = cloud.comm
+    n, N, dim = cloud.n_owned, cloud.n_global, cloud.dim
+    gv = gvals.reshape(-1, dim)
+    # H = K_o G: rows (I, a) = sum_b Ko[I, a, b] G[(I, b), :]   (n*dim x n)
+    rows_of = np.repeat(np.arange(n), np.diff(ip))
+    Hv = np.einsum("kab,kb->ka", Ko[:n][rows_of], gv)  # (nnz, dim)
+    h_ip = np.zeros(n * dim + 1, np.int64)
+    cnt = np.repeat(np.diff(ip), dim)
+    np.cumsum(cnt, out=h_ip[1:])
+    # row (I, a) holds the columns of row I
+    idx = _row_block_index(ip, dim)
+    h_cols = cols[idx]
+    h_vals = Hv[idx, _block_component(ip, dim)]
+    H = create_aij(comm, n * dim, N * dim, h_ip, h_cols, h_vals, col_sizes=(n, N))
+    # D: row I, columns (J, a): V_J g*_a (same values as G, transposed blocks); zero on BC rows
+    scheme_row = (kind == 0)[rows_of]
+    d_cols = (cols[:, None] * dim + np.arange(dim)[None, :]).ravel()
+    d_vals = (gv * scheme_row[:, None]).ravel()
+    d_ip = ip * dim
+    D = create_aij(comm, n, N, d_ip, d_cols, d_vals, col_sizes=(n * dim, N * dim))
+    DH = D.matMult(H)
+    A.axpy(-1.0, DH, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+    for M in (H, D, DH):
+        M.destroy()
+    return A
+
+
+def _row_block_index(ip, dim):
+    """For CSR rows i, the entry indices of row i repeated dim times (rows (i, 0..dim-1))."""
+    starts, ends = ip[:-1], ip[1:]
+    lens = ends - starts
+    rep_starts = np.repeat(starts, dim)
+    rep_lens = np.repeat(lens, dim)
+    offs = np.arange(rep_lens.sum()) - np.repeat(np.cumsum(rep_lens) - rep_lens, rep_lens)
+    return np.repeat(rep_starts, rep_lens) + offs
+
+
+def _block_component(ip, dim):
+    lens = np.diff(ip)
+    comp = np.tile(np.arange(dim), len(lens))
+    return np.repeat(comp, np.repeat(lens, dim))
