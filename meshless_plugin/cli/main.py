@@ -55,8 +55,11 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     scene = load_scene(path)
     rec = run_scene(scene, comm)
-    cloud = rec.pop("_cloud")
+    cloud = rec.pop("_cloud", None)
     uh = rec.pop("_solution", None)
+    rec.pop("_points", None)
+    if cloud is None:
+        uh = None  # reference methods: no particle output
     if scene.output.get("vtu") and uh is not None:
         from ..io.fields import write_particles_vtu
 

@@ -1,6 +1,6 @@
 """Distributed point clouds with one ghost layer, and their neighbour lists."""
 
-from .layouts import create_box_cloud, create_cloud_from_points, ownership_range
+from .layouts import create_box_cloud, create_cell_cloud, create_cloud_from_points, ownership_range
 from .neighbours import Neighbours, find_neighbours
 from .pointcloud import SIDE_NAMES, PointCloud, side_bit
 
@@ -17,6 +17,7 @@ __all__ = [
     "PointCloud",
     "SIDE_NAMES",
     "create_box_cloud",
+    "create_cell_cloud",
     "create_cloud_from_points",
     "find_neighbours",
     "ownership_range",

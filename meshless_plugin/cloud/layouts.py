@@ -17,7 +17,8 @@ from mpi4py import MPI
 from .._mpi import raise_collectively
 from .pointcloud import PointCloud, assemble_cloud, side_bit
 
-__all__ = ["create_box_cloud", "create_cloud_from_points", "ownership_range", "box_boundary"]
+__all__ = ["create_box_cloud", "create_cell_cloud", "create_cloud_from_points", "ownership_range",
+           "box_boundary"]
 
 
 def ownership_range(n: int, comm: Any) -> tuple[int, int]:
@@ -172,3 +173,65 @@ def create_cloud_from_points(
         tags, nrm = box_boundary(x, np.asarray(box, float), tol)
     return assemble_cloud(comm, x, vol, sp, smoothing_factor, kernel_support, tags, nrm,
                           origin={"layout": "points"})
+
+
+def create_cell_cloud(
+    box: Sequence[Sequence[float]],
+    cells: Sequence[int],
+    smoothing_factor: float = 1.2,
+    kernel_support: float = 2.0,
+    comm: Any = None,
+    boundary_particles: bool = True,
+) -> PointCloud:
+    """Particles at the cell centres of a Cartesian grid of ``cells`` cells, plus one particle at
+    the centre of every boundary face (section 2.2: particles at cell centres of the grid).
+
+    Cell particles come first, numbered as the grid's cells (x slowest: ``i*ny*nz + j*nz + k``), so
+    cell-wise data (SPE10, ``.npy`` arrays) and the reference discretizations (TPFA, MPFA-O) index
+    them in the same order; the boundary-face particles follow, side by side (xmin, xmax, ymin, ...).
+    Cell particles have the cell volume, face particles half of it; every particle has
+    ``h = f * max(spacing)``. ``cloud.fields["cell"]`` is the cell of each particle (the adjacent
+    cell for face particles), ``cloud.fields["is_cell"]`` marks the cell particles.
+    """
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    b = np.asarray(box, dtype=np.float64)
+    nc = [int(k) for k in cells]
+    msg = None
+    if b.ndim != 2 or b.shape[1] != 2 or len(nc) != b.shape[0] or any(k < 1 for k in nc):
+        msg = f"cells {cells!r} do not fit the box {box!r} (one count >= 1 per direction)"
+    raise_collectively(comm, msg)
+    dim = b.shape[0]
+    sp = (b[:, 1] - b[:, 0]) / np.asarray(nc)
+    n_cells = int(np.prod(nc))
+    parts_x, parts_tag, parts_nrm, parts_cell, parts_vol = [], [], [], [], []
+    # global list: cells, then the faces of each side
+    ijk = np.array(np.unravel_index(np.arange(n_cells), nc)).T
+    parts_x.append(b[:, 0] + (ijk + 0.5) * sp)
+    parts_tag.append(np.zeros(n_cells, np.int64))
+    parts_nrm.append(np.zeros((n_cells, dim)))
+    parts_cell.append(np.arange(n_cells))
+    parts_vol.append(np.full(n_cells, float(np.prod(sp))))
+    if boundary_particles:
+        for a in range(dim):
+            for hi in (0, 1):
+                on = ijk[:, a] == (nc[a] - 1 if hi else 0)
+                xc = b[:, 0] + (ijk[on] + 0.5) * sp
+                xc[:, a] = b[a, hi]
+                parts_x.append(xc)
+                parts_tag.append(np.full(len(xc), side_bit(("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")[2 * a + hi])))
+                nn = np.zeros((len(xc), dim))
+                nn[:, a] = 1.0 if hi else -1.0
+                parts_nrm.append(nn)
+                parts_cell.append(np.flatnonzero(on))
+                parts_vol.append(np.full(len(xc), 0.5 * float(np.prod(sp))))
+    X = np.concatenate(parts_x)
+    start, stop = ownership_range(len(X), comm)
+    sl = slice(start, stop)
+    is_cell = np.arange(len(X)) < n_cells
+    return assemble_cloud(
+        comm, X[sl], np.concatenate(parts_vol)[sl], float(sp.max()), smoothing_factor, kernel_support,
+        boundary_tags=np.concatenate(parts_tag)[sl], normals=np.concatenate(parts_nrm)[sl],
+        origin={"layout": "cells", "box": b.tolist(), "cells": nc, "n_cells": n_cells, "spacing": sp.tolist()},
+        global_offset=start,
+        extra_fields={"cell": np.concatenate(parts_cell)[sl].astype(np.int64), "is_cell": is_cell[sl]},
+    )

@@ -75,6 +75,8 @@ class PointCloud:
     send_plan: list[npt.NDArray[np.int64]] = field(default_factory=list)
     #: free-form record of where the cloud came from (layout, mesh, function space, ...)
     origin: dict[str, Any] = field(default_factory=dict)
+    #: extra per-particle arrays (owned then ghosts), e.g. ``"cell"``: the grid cell of a particle
+    fields: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ basic properties
     @property
@@ -206,6 +208,7 @@ def assemble_cloud(
     normals: npt.NDArray[np.float64] | None = None,
     origin: dict[str, Any] | None = None,
     global_offset: int | None = None,
+    extra_fields: dict[str, npt.NDArray[Any]] | None = None,
 ) -> PointCloud:
     """Make a :class:`PointCloud` from the particles each rank owns, adding one ghost layer.
 
@@ -241,6 +244,9 @@ def assemble_cloud(
     hmax = float(comm.allreduce(float(h_owned.max()) if n else 0.0, op=MPI.MAX))
     fields = {"volume": volume_owned, "h": h_owned, "gidx": gidx, "tags": tags, "normal": nrm,
               "spacing": spacing_owned}
+    extra = dict(extra_fields or {})
+    for k, v in extra.items():
+        fields[f"extra:{k}"] = np.asarray(v)
     gx, gf, owners, plan = build_ghosts(comm, x_owned, fields, ghost_radius_factor * hmax * 1.000001)
     return PointCloud(
         comm=comm,
@@ -257,4 +263,5 @@ def assemble_cloud(
         ghost_owner=owners,
         send_plan=plan if comm.size > 1 else [],
         origin=dict(origin or {}),
+        fields={k: np.concatenate([np.asarray(v), gf[f"extra:{k}"]]) for k, v in extra.items()},
     )

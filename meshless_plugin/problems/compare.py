@@ -1,10 +1,18 @@
 """The side-by-side comparison: every applicable method on each scene, error against run time.
 
-For each scene, the meshless schemes (corrected Brookshaw, Schwaiger, M-SPH) are run over a sequence
-of refinements (the scene's ``n`` halved/doubled), every record is kept in ``results.json``, and
-``report.md`` holds the error-against-time table with the cost at which each method reaches 1e-2,
-1e-3, 1e-4 (interpolated in log-log along its refinement path). Pictures: error against run time,
-convergence against unknowns, and the solution/error field of the finest M-SPH run.
+For each scene the applicable methods are run over a sequence of refinements (the scene's ``n``
+coarsened by powers of two; scenes with cell-wise data such as SPE10 at their own resolution):
+
+* scalar permeability: corrected Brookshaw (4.28), Schwaiger (4.29), M-SPH (4.44), MMPFA Scheme III,
+  TPFA, MPFA-O, FEM P1, P2 and RT0/DG0;
+* tensor permeability: MMPFA Schemes II and III, TPFA (inconsistent for full tensors), MPFA-O, FEM;
+* no exact solution (SPE10): every method is measured against a TPFA solve on the same cells, at the
+  cell centres, with Eq. (4.81) (the thesis' Fig. 4.13 measure).
+
+``results.json`` keeps one record per method and resolution (the run JSON keys plus ``label``,
+``level``); ``report.md`` has the error-against-time table and the cost at which each method reaches
+1e-2, 1e-3 and 1e-4 (log-log interpolation along its refinement path); the PNGs show error against run
+time, convergence against unknowns, and the field of the finest meshless run.
 """
 
 from __future__ import annotations
@@ -19,21 +27,53 @@ import numpy as np
 
 from ..io import write_csv, write_json_atomic
 from ..io.plots import plot_convergence, plot_error_vs_time, plot_particle_field
-from .runner import run_scene
-from .scene import load_scene, parse_scene
+from .permeability import is_cellwise
+from .runner import exact_solution_of, run_scene
+from .scene import SceneError, load_scene, parse_scene
 
-__all__ = ["run_comparison", "DEFAULT_SCENES", "MESHLESS_METHODS"]
+__all__ = ["run_comparison", "DEFAULT_SCENES", "methods_for"]
 
-MESHLESS_METHODS = ("brookshaw-corrected", "schwaiger", "m-sph")
-#: the embedded default set (shipped in problems/scenes)
-DEFAULT_SCENES = ("dirichlet_4_82", "mixed_4_83", "manufactured_heterogeneous")
+#: the embedded default set (shipped in problems/scenes): (4.82), the anisotropic tensor, SPE10 layer 85
+DEFAULT_SCENES = ("dirichlet_4_82", "aniso_2d", "spe10_layer85")
+QUICK_SKIP = ("fem-rt",)
 
 
-def _levels(n: list[int], levels: int, quick: bool) -> list[list[int]]:
-    base = [max(5, (k - 1) // (2 ** (levels - 1)) + 1) for k in n]
+def methods_for(scene) -> list[str]:
+    perm = scene.physics["permeability"]
+    tensor = isinstance(perm, list)
+    cellwise = is_cellwise(perm)
+    refs = ["tpfa", "fem-p1", "fem-p2", "fem-rt"]
+    try:
+        from ..reference import mpfa  # noqa: F401
+
+        if hasattr(mpfa, "assemble_mpfa_o"):
+            refs.insert(1, "mpfa-o")
+    except ImportError:  # pragma: no cover
+        pass
+    if cellwise:
+        iso = ["m-sph-harmonic", "schwaiger"] if scene.dim == 2 and not _is_anisotropic_cells(scene) else []
+        return ["tpfa"] + iso + ["mmpfa"] + [r for r in refs if r not in ("tpfa", "fem-p2", "fem-rt")]
+    if tensor:
+        return ["mmpfa", "mmpfa-scheme-ii"] + refs
+    return ["brookshaw-corrected", "schwaiger", "m-sph", "mmpfa"] + refs
+
+
+def _is_anisotropic_cells(scene) -> bool:
+    from .permeability import cell_array
+
+    a = cell_array(scene.physics["permeability"], scene)
+    return a.ndim >= 2 and not np.allclose(a[..., 0], a[..., -1])
+
+
+def _levels(scene, levels: int, quick: bool) -> list[list[int]]:
+    n = [int(k) for k in scene.particles["n"]]
+    if is_cellwise(scene.physics["permeability"]):
+        return [n]
+    cells = scene.particles["layout"] == "cells"
     out = []
-    for lev in range(levels):
-        out.append([(b - 1) * 2 ** lev + 1 for b in base])
+    for lev in range(levels - 1, -1, -1):
+        f = 2 ** lev
+        out.append([max(2, k // f) for k in n] if cells else [max(3, (k - 1) // f + 1) for k in n])
     return out[:2] if quick else out
 
 
@@ -53,17 +93,25 @@ def _threshold_costs(recs: list[dict], key: str = "l2_rel") -> dict[str, float |
     return out
 
 
+def _gather_cells(comm, ids, vals, n_cells):
+    ids = comm.allgather(np.asarray(ids))
+    vals = comm.allgather(np.asarray(vals))
+    out = np.full(n_cells, np.nan)
+    for i, v in zip(ids, vals):
+        out[i] = v
+    return out
+
+
 def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick: bool = False) -> int:
     """Run the comparison; returns a process exit code."""
     from mpi4py import MPI
 
-    comm = MPI.COMM_WORLD
     from ..cli.main import scene_dir
 
+    comm = MPI.COMM_WORLD
     paths = scenes or [str(scene_dir() / f"{s}.toml") for s in DEFAULT_SCENES]
     outdir = Path(out)
     levels = levels or (2 if quick else 4)
-    records: list[dict[str, Any]] = []
     try:
         from tqdm import tqdm
     except ImportError:  # pragma: no cover
@@ -71,69 +119,111 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
     jobs = []
     for p in paths:
         scene = load_scene(p)
-        for n in _levels(scene.particles["n"], levels, quick):
-            for method in MESHLESS_METHODS:
-                jobs.append((scene, n, method))
+        for lev, n in enumerate(_levels(scene, levels, quick)):
+            for method in methods_for(scene):
+                if quick and method in QUICK_SKIP:
+                    continue
+                jobs.append((scene, lev, n, method))
     bar = tqdm(total=len(jobs), desc="compare", disable=comm.rank != 0, file=sys.stderr) if tqdm else None
+    records: list[dict[str, Any]] = []
     finest: dict[str, tuple] = {}
-    for scene, n, method in jobs:
+    refs: dict[tuple, np.ndarray] = {}
+    for scene, lev, n, method in jobs:
         raw = copy.deepcopy(scene.raw)
         raw.setdefault("particles", {})["n"] = n
         raw.setdefault("method", {})["scheme"] = method
+        if method.startswith("fem") or method in ("tpfa", "mpfa-o"):
+            raw["solver"] = {}
         sc = parse_scene(raw, scene.path)
-        rec = run_scene(sc, comm)
-        cloud = rec.pop("_cloud")
-        uh = rec.pop("_solution", None)
-        rec["label"] = method
-        rec["scene_file"] = scene.path
-        records.append(rec)
-        if method == "m-sph" and uh is not None:
-            finest[scene.name] = (cloud, uh, sc)
         if bar:
             bar.set_postfix_str(f"{scene.name} {method} n={n}")
+        try:
+            rec = run_scene(sc, comm)
+        except (SceneError, NotImplementedError, RuntimeError) as err:
+            rec = {"scene": scene.name, "label": method, "failed": str(err), "n_dofs": 0}
+            records.append(rec)
+            if bar:
+                bar.update(1)
+            continue
+        cloud = rec.pop("_cloud", None)
+        uh = rec.pop("_solution", None)
+        rec.pop("_points", None)
+        cids, cvals = rec.pop("_cell_ids", None), rec.pop("_cell_values", None)
+        if "solution" not in sc.exact and cids is not None:
+            n_cells = int(np.prod(n))
+            glob = _gather_cells(comm, cids, cvals, n_cells)
+            key = (scene.name, lev)
+            if method == "tpfa":
+                refs[key] = glob
+            ref = refs.get(key)
+            if ref is not None:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ok = np.isfinite(glob) & (np.abs(ref) > 0)
+                    rel = np.sqrt(np.mean(((glob[ok] - ref[ok]) / ref[ok]) ** 2))
+                    mx = float(np.max(np.abs(glob[ok] - ref[ok]) / np.abs(ref[ok])))
+                rec["error"] = {"l2_rel": float(rel) if method != "tpfa" else 0.0,
+                                "max_rel": mx if method != "tpfa" else 0.0, "reference": "tpfa"}
+        rec["label"] = method
+        rec["level"] = lev
+        rec["scene_file"] = scene.path
+        records.append(rec)
+        if cloud is not None and uh is not None and cloud.dim == 2:
+            finest[scene.name] = (cloud, uh, sc)
+        if bar:
             bar.update(1)
     if bar:
         bar.close()
     for name, (cloud, uh, sc) in finest.items():
-        from .runner import exact_solution_of
-
-        ex = exact_solution_of(sc)
+        ex = exact_solution_of(sc) if "solution" in sc.exact else None
         err = uh - ex.u(cloud.x[: cloud.n_owned]) if ex is not None else None
-        plot_particle_field(str(outdir / f"{name}_field.png"), cloud, uh, title=f"{name}: M-SPH", error=err)
+        plot_particle_field(str(outdir / f"{name}_field.png"), cloud, uh,
+                            title=f"{name}: {sc.method['scheme']}", error=err)
     if comm.rank == 0:
-        outdir.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(outdir / "results.json", records)
-        write_csv(outdir / "results.csv", records)
-        lines = ["# Side-by-side comparison: error against run time", "",
-                 f"Ranks: {comm.size}. Error: relative L2 of Eq. (4.81). Times in seconds "
-                 "(total = cloud + assemble + setup + solve).", ""]
-        by_scene: dict[str, list[dict]] = {}
-        for r in records:
-            by_scene.setdefault(r["scene"], []).append(r)
-        for name, recs in by_scene.items():
-            plot_error_vs_time(str(outdir / f"{name}_error_vs_time.png"), recs, title=name)
-            plot_convergence(str(outdir / f"{name}_convergence.png"), recs, title=name)
-            lines += [f"## {name}", "", "| method | unknowns | l2_rel | max_abs | iterations | assemble | solve | total |",
-                      "|---|---|---|---|---|---|---|---|"]
-            for r in sorted(recs, key=lambda r: (r["label"], r["n_dofs"])):
-                e = r.get("error", {})
-                lines.append(f"| {r['label']} | {r['n_dofs']} | {e.get('l2_rel', float('nan')):.3e} | "
-                             f"{e.get('max_abs', float('nan')):.3e} | {r['solver']['iterations']} | "
-                             f"{r['times']['assemble']:.3f} | {r['times']['solve']:.3f} | {r['times']['total']:.3f} |")
-            lines += ["", "Cost (total seconds, log-log interpolation along the refinement path) to reach a relative error:", "",
-                      "| method | 1e-2 | 1e-3 | 1e-4 | fitted order (h) |", "|---|---|---|---|---|"]
-            for method in sorted({r["label"] for r in recs}):
-                mr = sorted([r for r in recs if r["label"] == method], key=lambda r: r["n_dofs"])
-                c = _threshold_costs(mr)
-                order = float("nan")
-                if len(mr) >= 2:
-                    h = np.array([r["n_dofs"] for r in mr], float) ** (-1.0 / 2)
-                    e = np.array([r["error"]["l2_rel"] for r in mr])
-                    order = float(np.polyfit(np.log(h), np.log(e), 1)[0])
-                cells = [("-" if c[k] is None else f"{c[k]:.3g}") for k in ("1e-02", "1e-03", "1e-04")]
-                lines.append(f"| {method} | " + " | ".join(cells) + f" | {order:.2f} |")
-            lines += ["", f"![error vs time]({name}_error_vs_time.png) ![convergence]({name}_convergence.png) "
-                      f"![field]({name}_field.png)", ""]
-        (outdir / "report.md").write_text("\n".join(lines) + "\n")
-        print(f"comparison written to {outdir.resolve()}/report.md ({len(records)} runs)")
+        _write_report(outdir, records, comm.size)
     return 0
+
+
+def _write_report(outdir: Path, records: list[dict], nranks: int) -> None:
+    outdir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(outdir / "results.json", records)
+    write_csv(outdir / "results.csv", [r for r in records if "failed" not in r])
+    lines = ["# Side-by-side comparison: error against run time", "",
+             f"Ranks: {nranks}. Error: Eq. (4.81) (relative, volume-weighted) against the exact solution, "
+             "or against TPFA on the same cells where there is none (SPE10). Times in seconds; total = "
+             "what the method costs (cloud/grid + assemble + setup + solve).", ""]
+    by_scene: dict[str, list[dict]] = {}
+    for r in records:
+        by_scene.setdefault(r["scene"], []).append(r)
+    for name, recs in by_scene.items():
+        ok = [r for r in recs if "failed" not in r and "error" in r]
+        plot_error_vs_time(str(outdir / f"{name}_error_vs_time.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
+        plot_convergence(str(outdir / f"{name}_convergence.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
+        lines += [f"## {name}", "", "| method | unknowns | l2_rel | max_abs | iterations | assemble | setup | solve | total |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for r in sorted(recs, key=lambda r: (r["label"], r["n_dofs"])):
+            if "failed" in r:
+                lines.append(f"| {r['label']} | - | failed: {r['failed'][:80]} | | | | | | |")
+                continue
+            e = r.get("error", {})
+            t = r["times"]
+            lines.append(f"| {r['label']} | {r['n_dofs']} | {e.get('l2_rel', float('nan')):.3e} | "
+                         f"{e.get('max_abs', e.get('max_rel', float('nan'))):.3e} | {r['solver']['iterations']} | "
+                         f"{t['assemble']:.3f} | {t['setup']:.3f} | {t['solve']:.3f} | {t['total']:.3f} |")
+        lines += ["", "Cost in seconds (total) to reach a relative error (log-log interpolation along the "
+                  "refinement path; '-' = not reached):", "",
+                  "| method | 1e-2 | 1e-3 | 1e-4 | fitted order in h |", "|---|---|---|---|---|"]
+        for method in sorted({r["label"] for r in ok}):
+            mr = sorted([r for r in ok if r["label"] == method], key=lambda r: r["n_dofs"])
+            c = _threshold_costs(mr)
+            order = float("nan")
+            if len(mr) >= 2 and all(r["error"]["l2_rel"] > 0 for r in mr):
+                dim = 3 if "3" in str(mr[0]["method"].get("grid", "")) else 2
+                h = np.array([r["n_dofs"] for r in mr], float) ** (-1.0 / dim)
+                e = np.array([r["error"]["l2_rel"] for r in mr])
+                order = float(np.polyfit(np.log(h), np.log(e), 1)[0])
+            cells = [("-" if c[k] is None else f"{c[k]:.3g}") for k in ("1e-02", "1e-03", "1e-04")]
+            lines.append(f"| {method} | " + " | ".join(cells) + f" | {order:.2f} |")
+        lines += ["", f"![error vs time]({name}_error_vs_time.png) ![convergence]({name}_convergence.png)"
+                  + (f" ![field]({name}_field.png)" if (outdir / f"{name}_field.png").exists() else ""), ""]
+    (outdir / "report.md").write_text("\n".join(lines) + "\n")
+    print(f"comparison written to {outdir.resolve()}/report.md ({len(records)} runs)")

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -47,6 +47,8 @@ class ExactSolution:
     source: Callable[[Array], Array] | None = None
     flux: Callable[[Array, Array], Array] | None = None
     description: str = ""
+    #: cheap boundary data (exact on the boundary, arbitrary inside); defaults to ``u``
+    dirichlet: Callable[[Array], Array] | None = None
 
 
 def _clean(expr: str) -> str:
@@ -94,25 +96,41 @@ def expression_function(expr: str | float, key: str, dim: int) -> Callable[[Arra
     return _lambdify(e, syms, dim)
 
 
-def expression_solution(expr: str, dim: int, mobility: str | float = 1.0,
+def expression_solution(expr: str, dim: int, mobility: Any = 1.0,
                         key: str = "exact.solution") -> ExactSolution:
-    """Exact solution from an expression; gradient and ``-div(m grad u)`` symbolically (sympy)."""
+    """Exact solution from an expression; gradient and ``-div(K grad u)`` symbolically (sympy).
+
+    ``mobility`` is a number, an expression, or a list (diagonal ``[k1, k2]`` or full ``[[..], [..]]``
+    tensor of numbers/expressions).
+    """
     import sympy as sp
 
     e, syms = _sympify(expr, key)
-    m = sp.Float(mobility) if isinstance(mobility, (int, float)) else _sympify(mobility, "physics.permeability")[0]
-    g = [sp.diff(e, syms[a]) for a in range(dim)]
-    src = -sum(sp.diff(m * g[a], syms[a]) for a in range(dim))
-    gf = [_lambdify(ga, syms, dim) for ga in g]
-    mf = _lambdify(m, syms, dim)
+
+    def sym(v: Any, k: str):
+        return sp.Float(v) if isinstance(v, (int, float)) else _sympify(v, k)[0]
+
+    if isinstance(mobility, list):
+        if all(isinstance(r, list) for r in mobility):
+            Km = sp.Matrix([[sym(mobility[a][b], "physics.permeability") for b in range(dim)] for a in range(dim)])
+        else:
+            Km = sp.diag(*[sym(mobility[a], "physics.permeability") for a in range(dim)])
+    else:
+        Km = sym(mobility, "physics.permeability") * sp.eye(dim)
+    g = sp.Matrix([sp.diff(e, syms[a]) for a in range(dim)])
+    q = Km * g
+    src = -sum(sp.diff(q[a], syms[a]) for a in range(dim))
+    gf = [_lambdify(g[a], syms, dim) for a in range(dim)]
+    qf = [_lambdify(q[a], syms, dim) for a in range(dim)]
 
     def grad(X: Array) -> Array:
         return np.stack([f(X) for f in gf], axis=1)
 
     def flux(X: Array, n: Array) -> Array:
-        return mf(X) * np.einsum("ij,ij->i", grad(X), np.atleast_2d(n)[:, :dim])
+        Q = np.stack([f(X) for f in qf], axis=1)
+        return np.einsum("ij,ij->i", Q, np.atleast_2d(n)[:, :dim])
 
-    return ExactSolution(u=_lambdify(e, syms, dim), grad=grad, source=_lambdify(sp.simplify(src), syms, dim),
+    return ExactSolution(u=_lambdify(e, syms, dim), grad=grad, source=_lambdify(src, syms, dim),
                          flux=flux, description=f"u = {expr}")
 
 
@@ -156,7 +174,15 @@ def dirichlet_series(L: float = 1.0, H: float = 1.0, psi=(1.0, 0.0, 0.0, 0.0), o
         out[bnd] = bsum[bnd] / cnt[bnd]
         return out
 
-    return ExactSolution(u=u, description=f"series (4.82), psi = {psi}, L = {L}, H = {H}")
+    def boundary(X: Array) -> Array:
+        X = np.atleast_2d(X)
+        xs, ys = X[:, 0] - ox, X[:, 1] - oy
+        d = np.stack([np.abs(ys), np.abs(xs - L), np.abs(ys - H), np.abs(xs)], axis=1)
+        vals = np.array([p1, p2, p3, p4])
+        near = d <= d.min(axis=1, keepdims=True) + 1e-12 * max(L, H)
+        return (near * vals).sum(axis=1) / near.sum(axis=1)
+
+    return ExactSolution(u=u, dirichlet=boundary, description=f"series (4.82), psi = {psi}, L = {L}, H = {H}")
 
 
 def _ratio(a: Array, b: Array) -> Array:
@@ -196,6 +222,7 @@ def mixed_series(L: float = 1.0, H: float = 1.0, psi=(150.0, 90.0, 150.0, 200.0)
         return n[:, 0] * gx + n[:, 1] * gy
 
     return ExactSolution(u=u, flux=flux, source=lambda X: np.zeros(len(np.atleast_2d(X))),
+                         dirichlet=lambda X: np.full(len(np.atleast_2d(X)), p1),
                          description=f"series (4.83), psi = {psi}, L = {L}, H = {H}")
 
 

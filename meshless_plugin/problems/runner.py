@@ -22,11 +22,12 @@ from petsc4py import PETSc
 
 from .._mpi import raise_collectively
 from .._petsc import pushed_options, unused_options
-from ..cloud import PointCloud, create_box_cloud
+from ..cloud import PointCloud, create_box_cloud, create_cell_cloud
 from ..kernels import get_kernel
-from ..operators import assemble_isotropic, create_vector
+from ..operators import assemble_isotropic, assemble_mmpfa, create_vector
 from .exact import ExactSolution, SERIES, expression_function, expression_solution
-from .scene import Scene, SceneError
+from .permeability import is_cellwise, permeability_at_particles
+from .scene import MESHLESS_ISOTROPIC, MESHLESS_TENSOR, REFERENCE, Scene, SceneError
 
 __all__ = ["run_scene", "build_cloud", "exact_solution_of", "relative_l2_error", "l2_error",
            "DEFAULT_SOLVER"]
@@ -40,6 +41,9 @@ def build_cloud(scene: Scene, comm: Any) -> PointCloud:
     """The point cloud of a scene's ``[domain]`` and ``[particles]``."""
     p = scene.particles
     support = get_kernel(scene.method["kernel"]).support
+    if p["layout"] == "cells":
+        return create_cell_cloud(scene.domain["box"], p["n"], smoothing_factor=float(p["smoothing_factor"]),
+                                 kernel_support=support, comm=comm)
     return create_box_cloud(scene.domain["box"], p["n"], smoothing_factor=float(p["smoothing_factor"]),
                             perturbation=float(p["perturbation"]), seed=int(p["seed"]),
                             kernel_support=support, comm=comm, rotation=np.deg2rad(float(p["rotation"])))
@@ -56,19 +60,27 @@ def exact_solution_of(scene: Scene) -> ExactSolution | None:
         if "psi" in scene.exact:
             kw["psi"] = tuple(scene.exact["psi"])
         return SERIES[sol](**kw)
-    return expression_solution(sol, scene.dim, mobility=scene.physics["permeability"])
+    perm = scene.physics["permeability"]
+    if is_cellwise(perm):
+        raise SceneError("[exact] solution: an exact solution needs an analytic [physics] permeability, "
+                         f"not {perm!r}")
+    return expression_solution(sol, scene.dim, mobility=perm)
 
 
-def l2_error(cloud: PointCloud, e: npt.ArrayLike) -> float:
-    """Volume-weighted L2 norm of owned values, Eq. (4.77)."""
+def l2_error(cloud: PointCloud, e: npt.ArrayLike, mask: npt.ArrayLike | None = None) -> float:
+    """Volume-weighted L2 norm of owned values, Eq. (4.77) (over ``mask`` if given)."""
     e = np.asarray(e)[: cloud.n_owned]
     V = cloud.volume[: cloud.n_owned]
+    if mask is not None:
+        m = np.asarray(mask, bool)[: cloud.n_owned]
+        e, V = e[m], V[m]
     num = cloud.comm.allreduce(float(np.sum(V * e * e)))
     den = cloud.comm.allreduce(float(np.sum(V)))
     return float(np.sqrt(num / den))
 
 
-def relative_l2_error(cloud: PointCloud, u: npt.ArrayLike, u_ref: npt.ArrayLike) -> float:
+def relative_l2_error(cloud: PointCloud, u: npt.ArrayLike, u_ref: npt.ArrayLike,
+                      mask: npt.ArrayLike | None = None) -> float:
     """Eq. (4.81): volume-weighted L2 norm of the pointwise relative error.
 
     Where the reference vanishes somewhere (pointwise relative error undefined), the normalised
@@ -76,10 +88,13 @@ def relative_l2_error(cloud: PointCloud, u: npt.ArrayLike, u_ref: npt.ArrayLike)
     """
     u = np.asarray(u)[: cloud.n_owned]
     r = np.asarray(u_ref)[: cloud.n_owned]
-    zero = cloud.comm.allreduce(int(np.sum(np.abs(r) <= 1e-300)))
+    m = np.ones(cloud.n_owned, bool) if mask is None else np.asarray(mask, bool)[: cloud.n_owned]
+    zero = cloud.comm.allreduce(int(np.sum(np.abs(r[m]) <= 1e-300)))
     if zero:
-        return l2_error(cloud, u - r) / max(l2_error(cloud, r), 1e-300)
-    return l2_error(cloud, (u - r) / r)
+        return l2_error(cloud, u - r, m) / max(l2_error(cloud, r, m), 1e-300)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(m, (u - r) / np.where(m, r, 1.0), 0.0)
+    return l2_error(cloud, rel, m)
 
 
 def _field(scene: Scene, key: str, value: Any, cloud: PointCloud) -> npt.NDArray[np.float64]:
@@ -93,13 +108,25 @@ def _field(scene: Scene, key: str, value: Any, cloud: PointCloud) -> npt.NDArray
 def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[str, Any]:
     """Solve (or apply the operator of) a scene and return its result record."""
     comm = comm if comm is not None else MPI.COMM_WORLD
+    if scene.method["scheme"] in REFERENCE:
+        from .reference_runner import run_reference_scene
+
+        return run_reference_scene(scene, comm, prefix)
     t_start = time.perf_counter()
     m_cfg = scene.method
     cloud = build_cloud(scene, comm)
     t_cloud = time.perf_counter() - t_start
     n = cloud.n_owned
     xo = cloud.x[:n]
-    perm = _field(scene, "[physics] permeability", scene.physics["permeability"], cloud)
+    perm = permeability_at_particles(scene, cloud)
+    scheme = m_cfg["scheme"]
+    if scheme in MESHLESS_ISOTROPIC and perm.ndim == 3:
+        diag = np.einsum("nii->ni", perm)
+        iso = np.allclose(perm, diag[:, :1, None] * np.eye(cloud.dim)[None], rtol=1e-14, atol=0.0)
+        if not cloud.comm.allreduce(bool(iso), op=MPI.LAND):
+            raise SceneError(f"[method] scheme = {scheme!r} needs a scalar permeability; this one is a "
+                             "tensor: use scheme = 'mmpfa'")
+        perm = diag[:, 0].copy()
     exact = exact_solution_of(scene)
     b = scene.boundary
     dmask = cloud.boundary_mask(b["dirichlet"])[:n] if scene.task == "solve" and b["dirichlet"] else None
@@ -107,10 +134,15 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
     if dmask is not None and nmask is not None:
         nmask = nmask & ~dmask  # corners shared with a Dirichlet side are Dirichlet
     t0 = time.perf_counter()
-    op = assemble_isotropic(cloud, perm, scheme=m_cfg["scheme"], kernel=m_cfg["kernel"],
-                            gradient=m_cfg["gradient"], dirichlet=dmask, neumann=nmask,
-                            gamma_star_fallback=m_cfg["gamma_star_fallback"],
-                            normalization=m_cfg["normalization"])
+    if scheme in MESHLESS_TENSOR:
+        op = assemble_mmpfa(cloud, perm, scheme=scheme, kernel=m_cfg["kernel"], gradient=m_cfg["gradient"],
+                            dirichlet=dmask, neumann=nmask, diagonal_mean=m_cfg["diagonal_mean"],
+                            diagonal_part=m_cfg["diagonal_part"])
+    else:
+        op = assemble_isotropic(cloud, perm, scheme=scheme, kernel=m_cfg["kernel"],
+                                gradient=m_cfg["gradient"], dirichlet=dmask, neumann=nmask,
+                                gamma_star_fallback=m_cfg["gamma_star_fallback"],
+                                normalization=m_cfg["normalization"])
     result: dict[str, Any] = {
         "scene": scene.name, "task": scene.task,
         "method": {"scheme": op.scheme, "kernel": op.kernel, "gradient": op.gradient,
@@ -123,6 +155,7 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
                    "mean_neighbours": op.nnz / cloud.n_global - 1.0,
                    "time_neighbours": comm.allreduce(op.time_neighbours, op=MPI.MAX),
                    "time_matrix": comm.allreduce(op.time_assemble, op=MPI.MAX)}
+    err_mask = cloud.fields["is_cell"][:n] if "is_cell" in cloud.fields else None
     if scene.task == "operator":
         u = exact.u(cloud.x)
         if exact.source is None:
@@ -152,7 +185,7 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
             if "dirichlet_value" in b:
                 rhs[drows] = _field(scene, "[boundary] dirichlet_value", b["dirichlet_value"], cloud)[:n][drows]
             else:
-                rhs[drows] = exact.u(xo[drows])
+                rhs[drows] = (exact.dirichlet or exact.u)(xo[drows])
         nrows = op.row_kind == 2
         if nrows.any():
             if "neumann_value" in b:
@@ -193,16 +226,20 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
         if exact is not None:
             ue = exact.u(xo)
             err = uh - ue
+            em = np.ones(n, bool) if err_mask is None else err_mask
             result["error"] = {
-                "l2_rel": relative_l2_error(cloud, uh, ue),
-                "l2_norm_rel": l2_error(cloud, err) / max(l2_error(cloud, ue), 1e-300),
-                "l2": l2_error(cloud, err),
-                "max_abs": float(comm.allreduce(float(np.max(np.abs(err))) if n else 0.0, op=MPI.MAX)),
+                "l2_rel": relative_l2_error(cloud, uh, ue, em),
+                "l2_norm_rel": l2_error(cloud, err, em) / max(l2_error(cloud, ue, em), 1e-300),
+                "l2": l2_error(cloud, err, em),
+                "max_abs": float(comm.allreduce(float(np.max(np.abs(err[em]))) if em.any() else 0.0, op=MPI.MAX)),
             }
         umin = comm.allreduce(float(uh.min()) if n else np.inf, op=MPI.MIN)
         umax = comm.allreduce(float(uh.max()) if n else -np.inf, op=MPI.MAX)
         diagnostics.update({"solution_min": umin, "solution_max": umax})
         result["_solution"] = uh  # owned values, removed before writing JSON
+        if "is_cell" in cloud.fields:
+            ic = cloud.fields["is_cell"][:n]
+            result["_cell_ids"], result["_cell_values"] = cloud.fields["cell"][:n][ic], uh[ic]
         ksp.destroy()
         for v in (bvec, xvec):
             v.destroy()

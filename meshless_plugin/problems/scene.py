@@ -9,13 +9,17 @@ Keys (``*`` = required)::
     name*                      text
     task                       "solve" (default) | "operator" (apply the operator to the exact field)
     [domain]   box*            [[xmin, xmax], [ymin, ymax](, [zmin, zmax])]
-    [particles] layout         "grid" (default) | "perturbed"
-               n*              [nx, ny(, nz)] particles per direction, boundary included
+    [particles] layout         "grid" (default) | "perturbed" | "cells"
+               n*              [nx, ny(, nz)] particles per direction, boundary included ("grid",
+                               "perturbed"), or cells per direction ("cells": particles at the cell
+                               centres plus one per boundary face)
                perturbation    fraction of the spacing (default 0.1 for "perturbed")
                seed            integer (default 0)
                smoothing_factor  f of h = f h_p (default 1.2)
                rotation        degrees, 2D only (rotated patch of section 4.4.2)
-    [physics]  permeability    number or numpy expression in x, y, z (default 1)
+    [physics]  permeability    number or numpy expression in x, y, z (default 1); a list (diagonal
+                               or full tensor of numbers/expressions); "FILE.npy"; "spe10:KK";
+                               "spe10:box:i0:i1:j0:j1:k0:k1" (see problems/permeability.py)
                source          number or expression (default: -div(K grad u) of [exact] if given, else 0)
     [exact]    solution        numpy expression in x, y, z, or "series-4.82" / "series-4.83"
                psi             the four side values of the series [psi_1, psi_2, psi_3, psi_4]
@@ -24,7 +28,10 @@ Keys (``*`` = required)::
                dirichlet_value number or expression (default: [exact] solution)
                neumann_value   number or expression, the outward flux n.K grad u (default: from [exact])
     [method]   scheme          "m-sph" (default) | "m-sph-harmonic" | "schwaiger" | "brookshaw" |
-                               "brookshaw-corrected"
+                               "brookshaw-corrected" | "mmpfa" | "mmpfa-scheme-i" | "mmpfa-scheme-ii" |
+                               "mmpfa-divergence" | "tpfa" | "mpfa-o" | "fem-p1" | "fem-p2" | "fem-rt"
+               diagonal_mean   "harmonic" (4.70a, default) | "arithmetic" (4.70b)   (mmpfa)
+               diagonal_part   "consistent" (default) | "thesis"                     (mmpfa)
                kernel          "cubic" (default) | "quintic" | "wendland-c2"
                gradient        "standard" (2.31, default) | "normalized-full" (2.32) |
                                "normalized" (2.33) | "normalized-pair" (2.34)
@@ -46,7 +53,12 @@ from typing import Any
 __all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "SCHEMA", "SIDES"]
 
 SIDES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
-SCHEMES = ("m-sph", "m-sph-harmonic", "schwaiger", "brookshaw", "brookshaw-corrected")
+SCHEMES = ("m-sph", "m-sph-harmonic", "schwaiger", "brookshaw", "brookshaw-corrected", "mmpfa",
+           "mmpfa-scheme-i", "mmpfa-scheme-ii", "mmpfa-divergence", "tpfa", "mpfa-o", "fem-p1", "fem-p2",
+           "fem-rt")
+MESHLESS_ISOTROPIC = SCHEMES[:5]
+MESHLESS_TENSOR = SCHEMES[5:9]
+REFERENCE = SCHEMES[9:]
 KERNEL_NAMES = ("cubic", "quintic", "wendland-c2")
 GRADIENT_NAMES = ("standard", "normalized-full", "normalized", "normalized-pair",
                   "2.31", "2.32", "2.33", "2.34")
@@ -60,19 +72,31 @@ def _num_or_expr(v: Any) -> bool:
     return isinstance(v, (int, float, str)) and not isinstance(v, bool)
 
 
+def _permeability_spec(v: Any) -> bool:
+    if _num_or_expr(v):
+        return True
+    if isinstance(v, list) and v:
+        if all(isinstance(r, list) for r in v):
+            return all(all(_num_or_expr(e) for e in r) for r in v)
+        return all(_num_or_expr(e) for e in v)
+    return False
+
+
 #: section -> key -> (check, description); ``None`` section key means a top-level key
 SCHEMA: dict[str | None, dict[str, tuple[Any, str]]] = {
     None: {"name": (str, "a text"), "task": (("solve", "operator"), "'solve' or 'operator'")},
     "domain": {"box": ("box", "[[xmin, xmax], [ymin, ymax](, [zmin, zmax])]")},
     "particles": {
-        "layout": (("grid", "perturbed"), "'grid' or 'perturbed'"),
+        "layout": (("grid", "perturbed", "cells"), "'grid', 'perturbed' or 'cells'"),
         "n": ("intlist", "a list of integers >= 2, one per direction"),
         "perturbation": ("fraction", "a number in [0, 0.5)"),
         "seed": (int, "an integer"),
         "smoothing_factor": ("positive", "a positive number"),
         "rotation": ("number", "a number (degrees)"),
     },
-    "physics": {"permeability": (_num_or_expr, "a number or an expression in x, y, z"),
+    "physics": {"permeability": (_permeability_spec, "a number, an expression in x, y, z, a list "
+                                 "(diagonal or full tensor of numbers/expressions), 'FILE.npy', 'spe10:KK' "
+                                 "or 'spe10:box:i0:i1:j0:j1:k0:k1'"),
                 "source": (_num_or_expr, "a number or an expression in x, y, z")},
     "exact": {"solution": (str, "an expression in x, y, z or 'series-4.82' / 'series-4.83'"),
               "psi": ("numlist4", "four numbers [psi_1, psi_2, psi_3, psi_4]")},
@@ -83,7 +107,9 @@ SCHEMA: dict[str | None, dict[str, tuple[Any, str]]] = {
     "method": {"scheme": (SCHEMES, " | ".join(SCHEMES)), "kernel": (KERNEL_NAMES, " | ".join(KERNEL_NAMES)),
                "gradient": (GRADIENT_NAMES, " | ".join(GRADIENT_NAMES[:4])),
                "gamma_star_fallback": (("keep-nt", "thesis"), "'keep-nt' or 'thesis'"),
-               "normalization": (("trace-inverse", "inverse-trace"), "'trace-inverse' or 'inverse-trace'")},
+               "normalization": (("trace-inverse", "inverse-trace"), "'trace-inverse' or 'inverse-trace'"),
+               "diagonal_mean": (("harmonic", "arithmetic"), "'harmonic' (4.70a) or 'arithmetic' (4.70b)"),
+               "diagonal_part": (("consistent", "thesis"), "'consistent' or 'thesis'")},
     "solver": {},  # free PETSc options, checked against PETSc after the solve
     "output": {"vtu": (str, "a file path"), "png": (str, "a file path")},
 }
@@ -180,6 +206,8 @@ def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
     task = data.get("task", "solve")
     particles = {"layout": "grid", "seed": 0, "smoothing_factor": 1.2, "rotation": 0.0,
                  **data.get("particles", {})}
+    if particles["layout"] == "cells" and any(k < 1 for k in particles["n"]):
+        raise SceneError("[particles] n: cells per direction must be >= 1")
     particles.setdefault("perturbation", 0.1 if particles["layout"] == "perturbed" else 0.0)
     if particles["layout"] == "grid" and particles["perturbation"]:
         raise SceneError("[particles] perturbation is set but layout = 'grid': use layout = 'perturbed'")
@@ -211,12 +239,13 @@ def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
             raise SceneError(f"[exact] solution = {exact['solution']!r}: known series are series-4.82, series-4.83")
         if dim != 2:
             raise SceneError("[exact] the series solutions (4.82), (4.83) are 2D")
-        if "permeability" in data.get("physics", {}) and data["physics"]["permeability"] != 1:
+        if "permeability" in data.get("physics", {}) and data["physics"]["permeability"] not in (1, 1.0):
             raise SceneError("[physics] permeability must be 1 with the series solutions (4.82)/(4.83)")
     elif "psi" in exact:
         raise SceneError("[exact] psi is only used with solution = 'series-4.82' or 'series-4.83'")
     method = {"scheme": "m-sph", "kernel": "cubic", "gradient": "standard",
-              "gamma_star_fallback": "keep-nt", "normalization": None, **data.get("method", {})}
+              "gamma_star_fallback": "keep-nt", "normalization": None, "diagonal_mean": "harmonic",
+              "diagonal_part": "consistent", **data.get("method", {})}
     solver = dict(data.get("solver", {}))
     return Scene(name=data["name"], task=task, domain=dict(data["domain"]), particles=particles,
                  physics={"permeability": 1.0, **data.get("physics", {})}, exact=exact,
