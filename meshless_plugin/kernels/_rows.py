@@ -31,7 +31,7 @@ ROW_SINGULAR_C = 2
 ROW_SINGULAR_GAMMA = 3
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def inv_small(a, out):
     """Inverse of a 1x1, 2x2 or 3x3 matrix into ``out``; returns the determinant."""
     d = a.shape[0]
@@ -65,7 +65,7 @@ def inv_small(a, out):
     return det
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def is_well_conditioned_spd(a, rtol):
     """Cholesky test of the symmetric part with pivots above ``rtol * trace / d``."""
     d = a.shape[0]
@@ -75,7 +75,7 @@ def is_well_conditioned_spd(a, rtol):
     if not tr > 0.0:
         return False
     tol = rtol * tr / d
-    L = np.zeros((d, d))
+    L = np.zeros((3, 3))
     for i in range(d):
         for j in range(i + 1):
             s = 0.5 * (a[i, j] + a[j, i])
@@ -90,7 +90,7 @@ def is_well_conditioned_spd(a, rtol):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g):
     """Fill ``dx, r, w, g`` for the neighbours of ``I``; returns their number.
 
@@ -102,7 +102,9 @@ def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g):
     n = indptr[I + 1] - a
     hi = h[I]
     nu = 0.0
-    gnu = np.zeros(dim)
+    gnu0 = 0.0
+    gnu1 = 0.0
+    gnu2 = 0.0
     for k in range(n):
         J = indices[a + k]
         rr = 0.0
@@ -122,15 +124,19 @@ def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g):
             g[k, c] = f * dx[k, c]
         if gdef != GRAD_STANDARD:
             nu += w[k] * V[J]
-            for c in range(dim):
-                gnu[c] += g[k, c] * V[J]
+            gnu0 += g[k, 0] * V[J]
+            if dim > 1:
+                gnu1 += g[k, 1] * V[J]
+            if dim > 2:
+                gnu2 += g[k, 2] * V[J]
     if gdef == GRAD_STANDARD:
         return n
     nu += sigma / hi ** dim * kernel_w(kid, dim, 0.0) * V[I]  # self term of the Shepard sum (2.29)
     if gdef == GRAD_NORMALIZED_FULL:  # Eq. (2.32)
         for k in range(n):
             for c in range(dim):
-                g[k, c] = g[k, c] / nu - w[k] * gnu[c] / (nu * nu)
+                gc = gnu0 if c == 0 else (gnu1 if c == 1 else gnu2)
+                g[k, c] = g[k, c] / nu - w[k] * gc / (nu * nu)
     elif gdef == GRAD_NORMALIZED:  # Eq. (2.33)
         for k in range(n):
             for c in range(dim):
@@ -144,7 +150,7 @@ def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g):
     return n
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def correction_matrix(n, a, indices, V, dx, g, C):
     """``C = A^{-T}`` with ``A_{gb} = sum_J V_J dx^g g^b`` (Eq. (2.37)); returns det(A) / scale.
 
@@ -167,7 +173,7 @@ def correction_matrix(n, a, indices, V, dx, g, C):
     return det / scale
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def row_tensors(n, a, indices, V, dx, r, g, C, gs, N, Nt, Gam, Gs):
     """Corrected gradients ``gs = C g`` (2.36) and the tensors N (4.30), N~ (4.42), Gamma (4.32) and
     Gamma* (4.46) of one particle. ``C`` must hold the correction matrix."""

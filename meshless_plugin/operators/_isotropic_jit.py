@@ -16,7 +16,7 @@ GAMMA_STAR_RTOL = 0.05
 NORM_TRACE_INVERSE, NORM_INVERSE_TRACE = 0, 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _trace_inv(G, scratch, norm):
     """``tr(G^-1)`` (the thesis' normalisation) or ``n^2 / tr(G)`` (so that ``t / n = n / tr G``)."""
     d = G.shape[0]
@@ -34,7 +34,7 @@ def _trace_inv(G, scratch, norm):
     return t
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _definite(G, rtol):
     """True where G is positive or negative definite with all Cholesky pivots above rtol |tr G|/n."""
     if _rows.is_well_conditioned_spd(G, rtol):
@@ -42,7 +42,7 @@ def _definite(G, rtol):
     return _rows.is_well_conditioned_spd(-G, rtol)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rel_det(G, ref):
     """|det G| relative to (tr|ref| / n)^n: ~0 where G is (numerically) singular."""
     d = G.shape[0]
@@ -62,7 +62,7 @@ def _rel_det(G, ref):
     return abs(det) / (tr / d) ** d
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def assemble_rows(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, gdef, scheme, mean,
                   row_kind, normal, keep_nt, norm, out_indptr, out_cols, out_vals, status, fallback, scale_out):
     """Fill the CSR arrays (diagonal included, columns sorted by global index) of all owned rows.

@@ -13,7 +13,7 @@ MEAN_ARITHMETIC, MEAN_HARMONIC = 0, 1
 SHAPE_NEGATIVE_LIMIT = 1.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _pair_tensor(scheme, mean, KI, KJ, out):
     """Pair mobility: ``K_I + K_J`` (Schemes I, II) or the diagonal mean (4.70) (Scheme III)."""
     d = KI.shape[0]
@@ -33,7 +33,7 @@ def _pair_tensor(scheme, mean, KI, KJ, out):
             out[p, p] = 4.0 * a * b / (a + b) if a + b > 0.0 else 0.0  # 2x Eq. (4.70a), see module notes
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _solve_small(A, b, out, rtol):
     """Gaussian elimination with partial pivoting; False if a pivot is below rtol * max|A|."""
     n = A.shape[0]
@@ -73,7 +73,7 @@ def _solve_small(A, b, out, rtol):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _shape_weight(dx_j, rr, Md, P):
     """w = sum_c Md_c e_c^2 (e^T P_c e), e = dx / r."""
     dim = dx_j.shape[0]
@@ -87,7 +87,7 @@ def _shape_weight(dx_j, rr, Md, P):
     return w
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _row_K(n, a, indices, V, dx, r, g, gs, Md, P, Kout):
     """Geometric correction vector K: the weights ``V_J w_J (b_J - K . g*_J)`` with
     ``w_J = sum_c 2 Md_c e_c^2 (e^T P_c e)`` have zero first moment (exact for linear fields)."""
@@ -109,7 +109,7 @@ def _row_K(n, a, indices, V, dx, r, g, gs, Md, P, Kout):
     return _solve_small(A, rhs, Kout, 1e-10)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _moment_shape(n, a, indices, V, dx, r, g, gs, Md, P, Kv):
     """Shape tensors P_c (one per diagonal component) and the correction K of the consistent
     diagonal part.
@@ -170,7 +170,7 @@ def _moment_shape(n, a, indices, V, dx, r, g, gs, Md, P, Kv):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma, gdef, scheme, mean,
                          consistent, row_kind, normal, out_indptr, out_cols, out_vals, status, fallback,
                          g_cols, g_vals):
