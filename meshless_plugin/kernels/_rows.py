@@ -91,10 +91,11 @@ def is_well_conditioned_spd(a, rtol):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g):
+def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g, want_w=False):
     """Fill ``dx, r, w, g`` for the neighbours of ``I``; returns their number.
 
-    ``w`` is the kernel value ``W(r_IJ, h_IJ)`` and ``g`` the kernel gradient of definition ``gdef``:
+    ``w`` is the kernel value ``W(r_IJ, h_IJ)`` (filled only if the definition needs it or ``want_w``)
+    and ``g`` the kernel gradient of definition ``gdef``:
     0 = Eq. (2.31), 1 = Eq. (2.32), 2 = Eq. (2.33), 3 = Eq. (2.34).
     """
     dim = x.shape[1]
@@ -116,8 +117,9 @@ def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g):
         r[k] = rr
         hij = 0.5 * (hi + h[J])  # Eq. (2.39)
         z = rr / hij
-        hd = hij ** dim
-        w[k] = sigma / hd * kernel_w(kid, dim, z)
+        hd = hij if dim == 1 else (hij * hij if dim == 2 else hij * hij * hij)
+        if gdef != GRAD_STANDARD or want_w:
+            w[k] = sigma / hd * kernel_w(kid, dim, z)
         dwdr = sigma / (hd * hij) * kernel_dw(kid, dim, z)
         f = -dwdr / rr  # grad_{r_I} W = -(W'/r) (r_J - r_I), Eq. (2.31)
         for c in range(dim):
@@ -131,7 +133,7 @@ def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g):
                 gnu2 += g[k, 2] * V[J]
     if gdef == GRAD_STANDARD:
         return n
-    nu += sigma / hi ** dim * kernel_w(kid, dim, 0.0) * V[I]  # self term of the Shepard sum (2.29)
+    nu += sigma / (hi if dim == 1 else (hi * hi if dim == 2 else hi * hi * hi)) * kernel_w(kid, dim, 0.0) * V[I]  # self term of the Shepard sum (2.29)
     if gdef == GRAD_NORMALIZED_FULL:  # Eq. (2.32)
         for k in range(n):
             for c in range(dim):

@@ -78,7 +78,7 @@ def _all_terms(n_owned, x, V, h, indptr, indices, kid, sigma, gdef,
     sgs = np.zeros((maxdeg, dim))
     for I in range(n_owned):
         a = indptr[I]
-        n = _rows.row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, sdx, sr, sw, sg)
+        n = _rows.row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, sdx, sr, sw, sg, True)
         det_rel[I] = _rows.correction_matrix(n, a, indices, V, sdx, sg, C[I])
         _rows.row_tensors(n, a, indices, V, sdx, sr, sg, C[I], sgs, N[I], Nt[I], Gam[I], Gs[I])
         for k in range(n):

@@ -198,3 +198,171 @@ def assemble_rows(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, gdef, 
         out_vals[o + pos] = diag
         for k in range(pos, n):
             out_vals[o + k + 1] = -T[k]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def assemble_rows_fused(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, gdef, scheme, mean,
+                        row_kind, normal, keep_nt, norm, out_indptr, out_cols, out_vals, status,
+                        fallback, scale_out):
+    """Same rows as :func:`assemble_rows`, with the moments summed in one pass and the corrected
+    gradients never formed: ``K . g*_J = (C^T K) . g_J`` and ``n . C g_J = (C^T n) . g_J``."""
+    dim = x.shape[1]
+    maxdeg = 0
+    for I in range(n_owned):
+        maxdeg = max(maxdeg, indptr[I + 1] - indptr[I])
+    dx = np.zeros((maxdeg, dim))
+    r = np.zeros(maxdeg)
+    w = np.zeros(maxdeg)
+    g = np.zeros((maxdeg, dim))
+    b = np.zeros(maxdeg)
+    A = np.zeros((dim, dim))
+    At = np.zeros((dim, dim))
+    C = np.zeros((dim, dim))
+    Gam = np.zeros((dim, dim))
+    Gs = np.zeros((dim, dim))
+    inv = np.zeros((dim, dim))
+    Nv = np.zeros(dim)
+    Nt = np.zeros(dim)
+    xi = np.zeros(dim)
+    for I in range(n_owned):
+        a = indptr[I]
+        n = indptr[I + 1] - a
+        o = out_indptr[I]
+        gI = gidx[I]
+        pos = 0
+        while pos < n and gidx[indices[a + pos]] < gI:
+            pos += 1
+        for k in range(pos):
+            out_cols[o + k] = gidx[indices[a + k]]
+        out_cols[o + pos] = gI
+        for k in range(pos, n):
+            out_cols[o + k + 1] = gidx[indices[a + k]]
+        status[I] = 0
+        fallback[I] = 0
+        scale_out[I] = 1.0
+        kind = row_kind[I]
+        if kind == ROW_DIRICHLET or n == 0:
+            if n == 0 and kind != ROW_DIRICHLET:
+                status[I] = _rows.ROW_ISOLATED
+            for k in range(n + 1):
+                out_vals[o + k] = 0.0
+            out_vals[o + pos] = 1.0
+            continue
+        _rows.row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g)
+        for p in range(dim):
+            Nv[p] = 0.0
+            Nt[p] = 0.0
+            xi[p] = 0.0
+            for q in range(dim):
+                A[p, q] = 0.0
+                Gam[p, q] = 0.0
+        for k in range(n):  # one pass: A (2.37), N (4.30), N~ (4.42), Gamma (4.32)
+            vj = V[indices[a + k]]
+            dg = 0.0
+            for p in range(dim):
+                dg += dx[k, p] * g[k, p]
+            bk = dg / (r[k] * r[k])
+            b[k] = bk
+            for p in range(dim):
+                vdp = vj * dx[k, p]
+                Nv[p] += vj * g[k, p]
+                Nt[p] += vdp * bk
+                for q in range(dim):
+                    A[p, q] += vdp * g[k, q]
+                    Gam[p, q] += vdp * bk * dx[k, q]
+        need_c = kind == ROW_NEUMANN or scheme != BROOKSHAW
+        if need_c:
+            for p in range(dim):
+                for q in range(dim):
+                    At[p, q] = A[q, p]
+            tr = 0.0
+            for p in range(dim):
+                tr += abs(A[p, p])
+            det = _rows.inv_small(At, C)  # C = A^{-T}
+            if not abs(det) > 1e-10 * (tr / dim) ** dim:
+                status[I] = _rows.ROW_SINGULAR_C
+                for k in range(n + 1):
+                    out_vals[o + k] = 0.0
+                out_vals[o + pos] = 1.0
+                continue
+        if kind == ROW_NEUMANN:  # Eq. (4.85) / h_I:  c_J = m_I V_J (C^T n) . g_J / h_I
+            for q in range(dim):
+                s_ = 0.0
+                for p in range(dim):
+                    s_ += C[p, q] * normal[I, p]
+                xi[q] = s_
+            diag = 0.0
+            for k in range(n):
+                J = indices[a + k]
+                c = 0.0
+                for q in range(dim):
+                    c += xi[q] * g[k, q]
+                c *= m[I] * V[J] / h[I]
+                kk = k if k < pos else k + 1
+                out_vals[o + kk] = c
+                diag -= c
+            out_vals[o + pos] = diag
+            continue
+        s = 1.0
+        if scheme == BROOKSHAW_CORRECTED:
+            if norm == NORM_INVERSE_TRACE:
+                s = _trace_inv(Gam, inv, norm) / dim
+            else:
+                s = (C[0, 0] + (C[1, 1] if dim > 1 else 0.0) + (C[2, 2] if dim > 2 else 0.0)) / dim  # (4.28)
+        elif scheme == SCHWAIGER:
+            t = _trace_inv(Gam, inv, norm)  # Eq. (4.29)
+            if not (t > 0.0):
+                status[I] = _rows.ROW_SINGULAR_GAMMA
+            s = t / dim
+            for q in range(dim):  # xi = C^T N, Eq. (4.30)
+                s_ = 0.0
+                for p in range(dim):
+                    s_ += C[p, q] * Nv[p]
+                xi[q] = s_
+        elif scheme == MSPH:
+            for q in range(dim):  # xi = C^T N~, Eq. (4.42)
+                s_ = 0.0
+                for p in range(dim):
+                    s_ += C[p, q] * Nt[p]
+                xi[q] = s_
+            for p in range(dim):  # Eq. (4.46): Gamma* = Gamma - sum_J V_J dx dx^T (xi . g_J)
+                for q in range(dim):
+                    Gs[p, q] = Gam[p, q]
+            for k in range(n):
+                vj = V[indices[a + k]]
+                ng = 0.0
+                for q in range(dim):
+                    ng += xi[q] * g[k, q]
+                ng *= vj
+                for p in range(dim):
+                    for q in range(dim):
+                        Gs[p, q] -= ng * dx[k, p] * dx[k, q]
+            if _definite(Gs, GAMMA_STAR_RTOL):  # Eq. (4.45)
+                s = _trace_inv(Gs, inv, norm) / dim
+            else:
+                fallback[I] = 1
+                t = _trace_inv(Gam, inv, norm)
+                if not (t > 0.0):
+                    status[I] = _rows.ROW_SINGULAR_GAMMA
+                s = t / dim
+                if not keep_nt:
+                    for q in range(dim):
+                        xi[q] = 0.0
+        scale_out[I] = s
+        diag = 0.0
+        mi = m[I]
+        for k in range(n):
+            J = indices[a + k]
+            mj = m[J]
+            if mean == MEAN_SUM:
+                mob = mi + mj  # Eq. (4.16)
+            else:
+                mob = 4.0 * mi * mj / (mi + mj) if mi + mj > 0.0 else 0.0  # 2x Eq. (4.64)
+            kg = 0.0
+            for q in range(dim):
+                kg += xi[q] * g[k, q]
+            tij = s * mob * V[J] * (b[k] - kg)  # Eqs. (4.14), (4.29), (4.44), (4.88)
+            kk = k if k < pos else k + 1
+            out_vals[o + kk] = -tij
+            diag += tij
+        out_vals[o + pos] = diag

@@ -201,7 +201,7 @@ def assemble_isotropic(
     fallback = np.zeros(n, np.int64)
     scale = np.zeros(n, np.float64)
     normal = np.ascontiguousarray(cloud.normal, dtype=np.float64)
-    jit.assemble_rows(n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index, neighbours.indptr,
+    jit.assemble_rows_fused(n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index, neighbours.indptr,
                       neighbours.indices, k.kid, k.sigma(cloud.dim), gdef, sid, mean, kind, normal,
                       gamma_star_fallback == "keep-nt",
                       jit.NORM_INVERSE_TRACE if normalization == "inverse-trace" else jit.NORM_TRACE_INVERSE,
