@@ -46,7 +46,7 @@ def methods_for(scene) -> list[str]:
     try:
         from ..reference import mpfa  # noqa: F401
 
-        if hasattr(mpfa, "assemble_mpfa_o"):
+        if hasattr(mpfa, "assemble_mpfa"):
             refs.insert(1, "mpfa-o")
     except ImportError:  # pragma: no cover
         pass

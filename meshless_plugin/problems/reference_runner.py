@@ -150,7 +150,7 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
             A, b = assemble_tpfa(grid, K, dirichlet=dirichlet, neumann=neumann, source=src, comm=comm)
         else:
             try:
-                from ..reference.mpfa import assemble_mpfa_o
+                from ..reference.mpfa import assemble_mpfa as assemble_mpfa_o
             except ImportError as err:  # pragma: no cover
                 raise SceneError(f"[method] scheme = 'mpfa-o' is not available: {err}") from None
             A, b = assemble_mpfa_o(grid, K, dirichlet=dirichlet, neumann=neumann, source=src, comm=comm)
