@@ -69,9 +69,9 @@ case "${1:-}" in
   "") echo "setup.sh: ready; activate with: source .venv/bin/activate" ;;
   test)
     shift
-    python -m pytest -q -p no:cacheprovider tests "$@"
-    mpirun_ 2 python -m pytest -q -p no:cacheprovider -x tests -m "not serial_only" "$@"
-    mpirun_ 3 python -m pytest -q -p no:cacheprovider -x tests -m "mpi3" "$@"
+    python -m pytest -q -p no:cacheprovider --color=no tests "$@"
+    mpirun_ 2 python -m pytest -q -p no:cacheprovider --color=no -x tests -m "not serial_only" "$@"
+    mpirun_ 3 python -m pytest -q -p no:cacheprovider --color=no -x tests -m "mpi3" "$@"
     ;;
   run)
     shift

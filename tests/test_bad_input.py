@@ -124,3 +124,15 @@ def test_cli_bad_scene_exits_nonzero_and_writes_nothing(tmp_path: Path, capsys):
     assert main(["run", str(bad), "--json", str(out)]) == 2
     assert "[particles] layout = 'hex'" in capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.glob(".out.json*"))
+
+
+def test_zero_corner_rows_are_named(comm):
+    """f = 0.5005: a lattice corner has two neighbours; Schwaiger/M-SPH rows vanish there."""
+    c = create_box_cloud([[0, 1], [0, 1]], [6, 6], smoothing_factor=0.5005, comm=comm)
+    with pytest.raises(ValueError, match=r"particle 0 at \[0.0, 0.0\] \(scheme row\) has an identically zero"):
+        assemble_isotropic(c, 1.0, "schwaiger")
+    op = assemble_isotropic(c, 1.0, "schwaiger", allow_zero_rows=True)  # e.g. for task = "operator"
+    op.destroy()
+    d = c.boundary_mask()[: c.n_owned]
+    op = assemble_isotropic(c, 1.0, "m-sph", dirichlet=d)  # corners as Dirichlet rows: fine
+    op.destroy()

@@ -29,13 +29,13 @@ def test_linear_fields_have_zero_laplacian_everywhere(comm, scheme, layout, dim)
     c = create_box_cloud([[2.0, 3.0]] * dim, n, smoothing_factor=f, perturbation=pert, seed=2, comm=comm)
     rng = np.random.default_rng(0)
     m = 1.0 + 0.0 * c.x[:, 0] if scheme != "m-sph-harmonic" else np.exp(rng.normal(size=c.n_local) * 0 + c.x[:, 0])
-    op = assemble_isotropic(c, m, scheme)
+    op = assemble_isotropic(c, m, scheme, allow_zero_rows=True)  # operator use: zero corner rows are fine
     a = np.array([3.0, -2.0, 1.5][:dim])
     r = apply(op, 0.7 + c.x @ a)
     if scheme == "m-sph-harmonic":
         # with variable mobility a linear field has div(m grad u) = grad m . a != 0; use m = const
         op.destroy()
-        op = assemble_isotropic(c, 2.5, scheme)
+        op = assemble_isotropic(c, 2.5, scheme, allow_zero_rows=True)
         r = apply(op, 0.7 + c.x @ a)
     op.destroy()
     assert np.abs(r).max() < 1e-10 * max(1.0, float(np.max(np.abs(a)))), np.abs(r).max()

@@ -14,6 +14,7 @@ GAMMA_STAR_RTOL = 0.05
 
 
 NORM_TRACE_INVERSE, NORM_INVERSE_TRACE = 0, 1
+ROW_ZERO = 4
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -351,6 +352,8 @@ def assemble_rows_fused(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, 
         scale_out[I] = s
         diag = 0.0
         mi = m[I]
+        tmax = 0.0
+        bmax = 0.0
         for k in range(n):
             J = indices[a + k]
             mj = m[J]
@@ -365,4 +368,10 @@ def assemble_rows_fused(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, 
             kk = k if k < pos else k + 1
             out_vals[o + kk] = -tij
             diag += tij
+            tmax = max(tmax, abs(tij))
+            bmax = max(bmax, abs(s * mob * V[J] * b[k]))
         out_vals[o + pos] = diag
+        if not tmax > 1e-12 * bmax:
+            # linear consistency leaves no freedom on this stencil (e.g. a lattice corner with only
+            # its two edge neighbours, f < 0.71): the row is identically zero
+            status[I] = ROW_ZERO

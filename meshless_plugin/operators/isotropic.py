@@ -141,6 +141,7 @@ def assemble_isotropic(
     neighbours: Neighbours | None = None,
     gamma_star_fallback: str = "keep-nt",
     normalization: str | None = None,
+    allow_zero_rows: bool = False,
 ) -> IsotropicOperator:
     """Assemble a meshless operator for ``-div(m grad u)`` into a distributed PETSc AIJ matrix.
 
@@ -161,6 +162,9 @@ def assemble_isotropic(
         in (4.28), (4.29), (4.44)) or ``"inverse-trace"`` (``n / tr(G)``, exact for ``|x|^2`` whatever
         the anisotropy of G); default: ``"inverse-trace"`` for the M-SPH schemes and
         ``"trace-inverse"`` for the others (see the module notes for the measurements)
+    allow_zero_rows : accept scheme rows that are identically zero (a stencil on which linear
+        consistency leaves no freedom, e.g. a lattice corner with two neighbours at f < 0.71); by
+        default they raise, naming the particle, since they make the matrix singular
 
     Raises
     ------
@@ -206,6 +210,8 @@ def assemble_isotropic(
                       gamma_star_fallback == "keep-nt",
                       jit.NORM_INVERSE_TRACE if normalization == "inverse-trace" else jit.NORM_TRACE_INVERSE,
                       out_indptr, cols, vals, status, fallback, scale)
+    if allow_zero_rows:
+        status[status == jit.ROW_ZERO] = 0
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
     A = create_aij(comm, n, cloud.n_global, out_indptr, cols, vals)
     t2 = time.perf_counter()
@@ -233,6 +239,10 @@ def _status_message(cloud: PointCloud, status, scheme: str, kind) -> str | None:
                 "space (too few or collinear)")
     elif code == ROW_SINGULAR_GAMMA:
         what = f"has a singular or indefinite Gamma (Eq. (4.32)) needed by {scheme!r}"
+    elif code == jit.ROW_ZERO:
+        what = (f"has an identically zero {scheme!r} row: its stencil leaves no freedom to a linearly "
+                "consistent scheme (e.g. a corner with only its two edge neighbours); make it a "
+                "boundary-condition particle")
     else:  # pragma: no cover
         what = f"failed with status {code}"
     return (f"{where} ({row} row) {what}; {bad.size} particle(s) affected: increase "

@@ -142,7 +142,8 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
         op = assemble_isotropic(cloud, perm, scheme=scheme, kernel=m_cfg["kernel"],
                                 gradient=m_cfg["gradient"], dirichlet=dmask, neumann=nmask,
                                 gamma_star_fallback=m_cfg["gamma_star_fallback"],
-                                normalization=m_cfg["normalization"])
+                                normalization=m_cfg["normalization"],
+                                allow_zero_rows=scene.task == "operator")
     result: dict[str, Any] = {
         "scene": scene.name, "task": scene.task,
         "method": {"scheme": op.scheme, "kernel": op.kernel, "gradient": op.gradient,
