@@ -6,6 +6,7 @@ import numba
 import numpy as np
 
 from ..kernels import _rows
+from ..kernels.splines import kernel_dw
 
 BROOKSHAW, BROOKSHAW_CORRECTED, SCHWAIGER, MSPH = 0, 1, 2, 3
 MEAN_SUM, MEAN_HARMONIC = 0, 1
@@ -36,8 +37,19 @@ def _trace_inv(G, scratch, norm):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _definite(G, rtol):
-    """True where G is positive or negative definite with all Cholesky pivots above rtol |tr G|/n."""
+def _definite(G, rtol, ref=None):
+    """True where G is positive or negative definite with all Cholesky pivots above rtol |tr G|/n,
+    and (if ``ref`` is given) ``|tr G| > rtol tr(ref)``: a Gamma* that is zero up to round-off
+    relative to Gamma is "Gamma* = 0" of Eq. (4.45), whatever its round-off pattern."""
+    if ref is not None:
+        d = G.shape[0]
+        tg = 0.0
+        tr = 0.0
+        for p in range(d):
+            tg += G[p, p]
+            tr += abs(ref[p, p])
+        if not abs(tg) > rtol * tr:
+            return False
     if _rows.is_well_conditioned_spd(G, rtol):
         return True
     return _rows.is_well_conditioned_spd(-G, rtol)
@@ -164,7 +176,7 @@ def assemble_rows(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, gdef, 
             for p in range(dim):
                 K[p] = N[p]  # Eq. (4.30)
         elif scheme == MSPH:
-            if _definite(Gs, GAMMA_STAR_RTOL):  # Eq. (4.45), first case: Gamma* usable
+            if _definite(Gs, GAMMA_STAR_RTOL, Gam):  # Eq. (4.45), first case: Gamma* usable
                 s = _trace_inv(Gs, inv, norm) / dim
             else:  # Eq. (4.45), second case (our reading): normalise with Gamma, keep N~
                 fallback[I] = 1
@@ -338,7 +350,7 @@ def assemble_rows_fused(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, 
                 for p in range(dim):
                     for q in range(dim):
                         Gs[p, q] -= ng * dx[k, p] * dx[k, q]
-            if _definite(Gs, GAMMA_STAR_RTOL):  # Eq. (4.45)
+            if _definite(Gs, GAMMA_STAR_RTOL, Gam):  # Eq. (4.45)
                 s = _trace_inv(Gs, inv, norm) / dim
             else:
                 fallback[I] = 1
@@ -375,3 +387,176 @@ def assemble_rows_fused(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, 
             # linear consistency leaves no freedom on this stencil (e.g. a lattice corner with only
             # its two edge neighbours, f < 0.71): the row is identically zero
             status[I] = ROW_ZERO
+            for k in range(n + 1):
+                out_vals[o + k] = 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def assemble_rows_radial(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, scheme, mean,
+                         row_kind, normal, keep_nt, norm, out_indptr, out_cols, out_vals, status,
+                         fallback, scale_out):
+    """:func:`assemble_rows_fused` for the standard gradient (2.31), which is radial:
+    ``g_J = c_J dx_J`` with ``c_J = -W'(r)/r``, so ``b_J = c_J``, ``A = Gamma`` (Proposition 4.3),
+    ``N = N~`` (Lemma 4.2) and ``xi . g_J = c_J (xi . dx_J)``; three passes of scalar work per row."""
+    dim = x.shape[1]
+    maxdeg = 0
+    for I in range(n_owned):
+        maxdeg = max(maxdeg, indptr[I + 1] - indptr[I])
+    dx = np.zeros((maxdeg, dim))
+    cc = np.zeros(maxdeg)
+    Gam = np.zeros((dim, dim))
+    Gs = np.zeros((dim, dim))
+    C = np.zeros((dim, dim))
+    inv = np.zeros((dim, dim))
+    Nv = np.zeros(dim)
+    xi = np.zeros(dim)
+    for I in range(n_owned):
+        a = indptr[I]
+        n = indptr[I + 1] - a
+        o = out_indptr[I]
+        gI = gidx[I]
+        pos = 0
+        while pos < n and gidx[indices[a + pos]] < gI:
+            pos += 1
+        for k in range(pos):
+            out_cols[o + k] = gidx[indices[a + k]]
+        out_cols[o + pos] = gI
+        for k in range(pos, n):
+            out_cols[o + k + 1] = gidx[indices[a + k]]
+        status[I] = 0
+        fallback[I] = 0
+        scale_out[I] = 1.0
+        kind = row_kind[I]
+        if kind == ROW_DIRICHLET or n == 0:
+            if n == 0 and kind != ROW_DIRICHLET:
+                status[I] = _rows.ROW_ISOLATED
+            for k in range(n + 1):
+                out_vals[o + k] = 0.0
+            out_vals[o + pos] = 1.0
+            continue
+        for p in range(dim):
+            Nv[p] = 0.0
+            xi[p] = 0.0
+            for q in range(dim):
+                Gam[p, q] = 0.0
+        hi = h[I]
+        for k in range(n):  # pass 1: dx, c = -W'/r (Eq. (2.31)), N (4.30) and Gamma (4.32)
+            J = indices[a + k]
+            rr = 0.0
+            for p in range(dim):
+                d = x[J, p] - x[I, p]
+                dx[k, p] = d
+                rr += d * d
+            rr = np.sqrt(rr)
+            hij = 0.5 * (hi + h[J])
+            hd = hij if dim == 1 else (hij * hij if dim == 2 else hij * hij * hij)
+            c = -sigma / (hd * hij) * kernel_dw(kid, dim, rr / hij) / rr
+            cc[k] = c
+            vc = V[J] * c
+            for p in range(dim):
+                Nv[p] += vc * dx[k, p]
+                for q in range(p, dim):
+                    Gam[p, q] += vc * dx[k, p] * dx[k, q]
+        for p in range(dim):
+            for q in range(p):
+                Gam[p, q] = Gam[q, p]
+        need_c = kind == ROW_NEUMANN or scheme != BROOKSHAW
+        if need_c:
+            tr = 0.0
+            for p in range(dim):
+                tr += Gam[p, p]
+            det = _rows.inv_small(Gam, C)  # C = Gamma^-1 (symmetric)
+            if not abs(det) > 1e-10 * (tr / dim) ** dim:
+                status[I] = _rows.ROW_SINGULAR_C
+                for k in range(n + 1):
+                    out_vals[o + k] = 0.0
+                out_vals[o + pos] = 1.0
+                continue
+        if kind == ROW_NEUMANN:  # Eq. (4.85) / h_I: c_J = m_I V_J c_J (C n) . dx_J / h_I
+            for q in range(dim):
+                s_ = 0.0
+                for p in range(dim):
+                    s_ += C[q, p] * normal[I, p]
+                xi[q] = s_
+            diag = 0.0
+            for k in range(n):
+                J = indices[a + k]
+                e = 0.0
+                for q in range(dim):
+                    e += xi[q] * dx[k, q]
+                v = m[I] * V[J] * cc[k] * e / h[I]
+                kk = k if k < pos else k + 1
+                out_vals[o + kk] = v
+                diag -= v
+            out_vals[o + pos] = diag
+            continue
+        s = 1.0
+        if scheme == BROOKSHAW_CORRECTED:
+            if norm == NORM_INVERSE_TRACE:
+                s = _trace_inv(Gam, inv, norm) / dim
+            else:
+                s = (C[0, 0] + (C[1, 1] if dim > 1 else 0.0) + (C[2, 2] if dim > 2 else 0.0)) / dim
+        elif scheme == SCHWAIGER or scheme == MSPH:
+            for q in range(dim):  # xi = C^T N = C N~
+                s_ = 0.0
+                for p in range(dim):
+                    s_ += C[q, p] * Nv[p]
+                xi[q] = s_
+            if scheme == SCHWAIGER:
+                t = _trace_inv(Gam, inv, norm)
+                if not (t > 0.0):
+                    status[I] = _rows.ROW_SINGULAR_GAMMA
+                s = t / dim
+            else:
+                for p in range(dim):
+                    for q in range(dim):
+                        Gs[p, q] = Gam[p, q]
+                for k in range(n):  # pass 2: Gamma* (4.46)
+                    e = 0.0
+                    for q in range(dim):
+                        e += xi[q] * dx[k, q]
+                    e *= V[indices[a + k]] * cc[k]
+                    for p in range(dim):
+                        for q in range(p, dim):
+                            Gs[p, q] -= e * dx[k, p] * dx[k, q]
+                for p in range(dim):
+                    for q in range(p):
+                        Gs[p, q] = Gs[q, p]
+                if _definite(Gs, GAMMA_STAR_RTOL, Gam):  # Eq. (4.45)
+                    s = _trace_inv(Gs, inv, norm) / dim
+                else:
+                    fallback[I] = 1
+                    t = _trace_inv(Gam, inv, norm)
+                    if not (t > 0.0):
+                        status[I] = _rows.ROW_SINGULAR_GAMMA
+                    s = t / dim
+                    if not keep_nt:
+                        for q in range(dim):
+                            xi[q] = 0.0
+        scale_out[I] = s
+        diag = 0.0
+        mi = m[I]
+        tmax = 0.0
+        bmax = 0.0
+        for k in range(n):  # pass 3: T_IJ = s mob V_J c_J (1 - xi . dx_J), Eq. (4.89)
+            J = indices[a + k]
+            mj = m[J]
+            if mean == MEAN_SUM:
+                mob = mi + mj
+            else:
+                mob = 4.0 * mi * mj / (mi + mj) if mi + mj > 0.0 else 0.0
+            e = 0.0
+            for q in range(dim):
+                e += xi[q] * dx[k, q]
+            base = s * mob * V[J] * cc[k]
+            tij = base * (1.0 - e)
+            kk = k if k < pos else k + 1
+            out_vals[o + kk] = -tij
+            diag += tij
+            tmax = max(tmax, abs(tij))
+            bmax = max(bmax, abs(base))
+        out_vals[o + pos] = diag
+        if not tmax > 1e-12 * bmax:
+            status[I] = ROW_ZERO
+            for k in range(n + 1):
+                out_vals[o + k] = 0.0

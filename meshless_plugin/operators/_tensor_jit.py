@@ -345,7 +345,7 @@ def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma,
         else:  # Scheme III diagonal part (4.69)
             if use_shape:
                 s = shape_scale
-            elif _definite(Gs, GAMMA_STAR_RTOL):
+            elif _definite(Gs, GAMMA_STAR_RTOL, Gam):
                 tr = 0.0
                 for p in range(dim):
                     tr += Gs[p, p]

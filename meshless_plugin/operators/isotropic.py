@@ -205,11 +205,18 @@ def assemble_isotropic(
     fallback = np.zeros(n, np.int64)
     scale = np.zeros(n, np.float64)
     normal = np.ascontiguousarray(cloud.normal, dtype=np.float64)
-    jit.assemble_rows_fused(n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index, neighbours.indptr,
-                      neighbours.indices, k.kid, k.sigma(cloud.dim), gdef, sid, mean, kind, normal,
-                      gamma_star_fallback == "keep-nt",
-                      jit.NORM_INVERSE_TRACE if normalization == "inverse-trace" else jit.NORM_TRACE_INVERSE,
-                      out_indptr, cols, vals, status, fallback, scale)
+    norm = jit.NORM_INVERSE_TRACE if normalization == "inverse-trace" else jit.NORM_TRACE_INVERSE
+    keep = gamma_star_fallback == "keep-nt"
+    if gdef == 0:  # radial gradient (2.31): the lean path (identical rows, see assemble_rows_radial)
+        jit.assemble_rows_radial(n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index,
+                                 neighbours.indptr, neighbours.indices, k.kid, k.sigma(cloud.dim), sid,
+                                 mean, kind, normal, keep, norm, out_indptr, cols, vals, status,
+                                 fallback, scale)
+    else:
+        jit.assemble_rows_fused(n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index,
+                                neighbours.indptr, neighbours.indices, k.kid, k.sigma(cloud.dim), gdef,
+                                sid, mean, kind, normal, keep, norm, out_indptr, cols, vals, status,
+                                fallback, scale)
     if allow_zero_rows:
         status[status == jit.ROW_ZERO] = 0
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
