@@ -1,7 +1,7 @@
 """``python -m meshless_plugin``: run a scene, compare methods, list the shipped scenes.
 
 Exit codes: 0 ok, 2 bad scene or bad input (the message names the key or particle), 3 the solver did
-not converge (the JSON is written and says so).
+not converge or the run failed (the JSON is written and says so).
 """
 
 from __future__ import annotations
@@ -16,17 +16,23 @@ __all__ = ["main", "scene_dir"]
 
 
 def scene_dir() -> Path:
-    """Folder of the scenes shipped with the package."""
+    """Folder of the Darcy scenes shipped with the package."""
     return Path(__file__).resolve().parent.parent / "problems" / "scenes"
+
+
+def impact_scene_dir() -> Path:
+    """Folder of the impact scenes shipped with the package."""
+    return Path(__file__).resolve().parent.parent / "impact" / "scenes"
 
 
 def _resolve_scene_path(name: str) -> Path:
     p = Path(name)
     if p.exists():
         return p
-    cand = scene_dir() / (name if name.endswith(".toml") else f"{name}.toml")
-    if cand.exists():
-        return cand
+    for d in (scene_dir(), impact_scene_dir()):
+        cand = d / (name if name.endswith(".toml") else f"{name}.toml")
+        if cand.exists():
+            return cand
     return p
 
 
@@ -94,7 +100,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    for p in sorted(scene_dir().glob("*.toml")):
+    for p in sorted(scene_dir().glob("*.toml")) + sorted(impact_scene_dir().glob("*.toml")):
         first = next((ln for ln in p.read_text().splitlines() if ln.startswith("#")), "#")
         print(f"{p.stem:32s} {first.lstrip('# ').strip()}")
     return 0
@@ -125,3 +131,9 @@ def main(argv: list[str] | None = None) -> int:
         if MPI.COMM_WORLD.rank == 0:
             print(f"error: {err}", file=sys.stderr)
         return 2
+    except RuntimeError as err:  # a run that failed (non-finite state, solver breakdown), said on all ranks
+        from mpi4py import MPI
+
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"error: {err}", file=sys.stderr)
+        return 3

@@ -1,0 +1,194 @@
+"""Base class of the Python preconditioners and the application context attached to a PC.
+
+Following Firedrake's and fenicsx-pctools' ``PCBase``: :meth:`PCBase.setUp` calls
+:meth:`PCBase.initialize` the first time and :meth:`PCBase.update` after that; inner PCs and KSPs
+live under derived options prefixes; :meth:`PCBase.destroy` works even if ``initialize`` never ran.
+
+Data reach a PC created from the options database (``-pc_type python -pc_python_type
+meshless_plugin.pc.MultiscalePC``) through :func:`set_appctx` / :func:`set_coordinates`, which
+key it by the PC's handle, so they may be called before or after ``KSPSetFromOptions``.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from petsc4py import PETSc
+
+from .._mpi import raise_collectively
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "PCBase",
+    "get_appctx",
+    "set_appctx",
+    "set_coordinates",
+    "get_coordinates",
+    "coordinates_from_function_space",
+    "options_prefix",
+]
+
+_APPCTX: dict[int, dict[str, Any]] = {}
+
+
+def _handle(pc: PETSc.PC) -> int:
+    return int(pc.handle)
+
+
+def set_appctx(pc: PETSc.PC, **data: Any) -> None:
+    """Attach data (``Z=``, ``coordinates=``, ``labels=``, ``coefficient=``, ...) to ``pc``.
+
+    The data are looked up by the Python PC at set-up; keyword arguments given to the PC's
+    constructor take precedence.
+    """
+    _APPCTX.setdefault(_handle(pc), {}).update(data)
+
+
+def get_appctx(pc: PETSc.PC, key: str, default: Any = None) -> Any:
+    """Data attached to ``pc`` by :func:`set_appctx` (or ``default``)."""
+    return _APPCTX.get(_handle(pc), {}).get(key, default)
+
+
+def _clear_appctx(pc: PETSc.PC) -> None:
+    _APPCTX.pop(_handle(pc), None)
+
+
+def set_coordinates(pc: PETSc.PC, X: npt.ArrayLike) -> None:
+    """Attach the coordinates of the owned fine points (rows of the operator), an ``(nloc, dim)`` array.
+
+    For a PC made from options (``-pc_type python``); equivalent to ``set_appctx(pc, coordinates=X)``.
+    Other PC types (hypre, GAMG, ...) ignore it, so a script may call it whatever PC it selects.
+    """
+    X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, dtype=np.float64)))
+    set_appctx(pc, coordinates=X)
+
+
+def get_coordinates(pc: PETSc.PC) -> npt.NDArray[np.float64] | None:
+    """Coordinates attached with :func:`set_coordinates` (``None`` if none)."""
+    return get_appctx(pc, "coordinates")
+
+
+def coordinates_from_function_space(V: Any) -> npt.NDArray[np.float64]:
+    """Coordinates of the owned degrees of freedom of a scalar dolfinx P1 (or DG0 cell-centre) space.
+
+    Returns an ``(nloc, gdim)`` array in the order of the owned rows of matrices assembled on ``V``.
+    """
+    nloc = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+    gdim = V.mesh.geometry.dim
+    return np.ascontiguousarray(V.tabulate_dof_coordinates()[:nloc, :gdim])
+
+
+def options_prefix(pc: PETSc.PC, suffix: str) -> str:
+    """``pc``'s options prefix followed by ``suffix``."""
+    return (pc.getOptionsPrefix() or "") + suffix
+
+
+class PCBase:
+    """Base of the Python preconditioners of :mod:`meshless_plugin.pc`.
+
+    Subclasses implement :meth:`initialize` (first set-up), :meth:`update` (operator values changed)
+    and :meth:`apply`; they list the PETSc objects they own in ``_owned`` so that :meth:`destroy`
+    can free them. Keyword arguments of the constructor are application data; the rest comes from
+    :func:`set_appctx`.
+    """
+
+    _prefix = ""
+    _owned: tuple[str, ...] = ()
+    needs_python_pmat = False
+
+    def __init__(self, **appctx: Any) -> None:
+        self.appctx: dict[str, Any] = dict(appctx)
+        self.initialized = False
+        self.setup_count = 0
+        self._pattern_state: tuple[Any, int] | None = None
+
+    # -- data ---------------------------------------------------------------
+    def get(self, pc: PETSc.PC, key: str, default: Any = None) -> Any:
+        """Constructor data, then :func:`set_appctx` data, then ``default``."""
+        if key in self.appctx and self.appctx[key] is not None:
+            return self.appctx[key]
+        return get_appctx(pc, key, default)
+
+    def prefix(self, pc: PETSc.PC) -> str:
+        return options_prefix(pc, self._prefix)
+
+    def options(self, pc: PETSc.PC) -> PETSc.Options:
+        return PETSc.Options(self.prefix(pc))
+
+    # -- PETSc entry points ------------------------------------------------
+    def setUp(self, pc: PETSc.PC) -> None:
+        A, P_mat = pc.getOperators()
+        if self.needs_python_pmat and P_mat.getType() != "python":
+            raise ValueError(f"{type(self).__name__} needs a Python-type preconditioning matrix")
+        pattern = (P_mat.getSize(), int(P_mat.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"]))
+        if not self.initialized or pattern != self._pattern_state:
+            if self.initialized:
+                logger.info("%s: operator pattern changed, rebuilding", type(self).__name__)
+                self._destroy_owned()
+            self.initialize(pc)
+            self.initialized = True
+        else:
+            self.update(pc)
+        self._pattern_state = pattern
+        self.setup_count += 1
+
+    def initialize(self, pc: PETSc.PC) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def update(self, pc: PETSc.PC) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+    def applyTranspose(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        raise NotImplementedError(f"{type(self).__name__} has no transpose application")
+
+    def view(self, pc: PETSc.PC, viewer: PETSc.Viewer | None = None) -> None:
+        if viewer is None:
+            return
+        viewer.printfASCII(f"{type(self).__name__}: {self.describe()}\n")
+
+    def describe(self) -> str:
+        return "not set up" if not self.initialized else ""
+
+    def _destroy_owned(self) -> None:
+        for name in self._owned:
+            obj = getattr(self, name, None)
+            if obj is None:
+                continue
+            if isinstance(obj, (list, tuple)):
+                for o in obj:
+                    if o is not None:
+                        o.destroy()
+            else:
+                obj.destroy()
+            setattr(self, name, None)
+
+    def destroy(self, pc: PETSc.PC) -> None:
+        self._destroy_owned()
+        self.initialized = False
+        _clear_appctx(pc)
+
+    # -- helpers -------------------------------------------------------------
+    def _require_coordinates(self, pc: PETSc.PC) -> npt.NDArray[np.float64]:
+        X = self.get(pc, "coordinates")
+        A, _ = pc.getOperators()
+        nloc = A.getLocalSize()[0]
+        msg = None
+        if X is None:
+            msg = (
+                f"{type(self).__name__} needs the fine-point coordinates: pass "
+                f"{type(self).__name__}(coordinates=X) or call "
+                f"meshless_plugin.pc.set_coordinates(pc, X) (options prefix '{self.prefix(pc)}')."
+            )
+        else:
+            X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+            if X.shape[0] != nloc:
+                msg = f"coordinates have {X.shape[0]} rows but the operator has {nloc} owned rows"
+        raise_collectively(pc.comm.tompi4py(), msg)
+        return X

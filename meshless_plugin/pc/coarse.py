@@ -1,0 +1,126 @@
+r"""Coarse-level steps shared by the preconditioners: Galerkin operator, coarse solver, MsRSB smoothing.
+
+- :func:`galerkin_coarse_operator`: ``A_C = R A P`` (Eqs. (5.5), (5.16), (5.50));
+- :func:`create_coarse_solver`: a KSP for ``A_C`` under a derived options prefix (LU, MUMPS in
+  parallel, by default), which raises a PETSc error when the factorisation fails;
+- :func:`restriction_smoothed_basis`: restricted Jacobi smoothing of the basis, Eqs. (5.25)-(5.27).
+
+References
+----------
+.. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
+   problems, PhD thesis, TU Delft, 2019.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from .testproblems import mat_from_local_csr
+from .transfer import local_csr
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["galerkin_coarse_operator", "create_coarse_solver", "restriction_smoothed_basis", "check_coarse_solver"]
+
+
+def galerkin_coarse_operator(A: PETSc.Mat, P: PETSc.Mat, R: PETSc.Mat | None = None,
+                             E: PETSc.Mat | None = None) -> PETSc.Mat:
+    """Coarse matrix ``A_C = R A P`` (``R = P^T`` if not given: ``E = Z^T A Z``, Eq. (5.16)).
+
+    Passing the ``E`` of an earlier call with the same patterns refills it in place
+    (``MAT_REUSE_MATRIX``), which is what :meth:`update` of the PCs does.
+    """
+    if R is None:
+        if E is None:
+            return A.PtAP(P)
+        A.PtAP(P, result=E)
+    elif E is None:
+        return R.matMatMult(A, P)
+    else:
+        R.matMatMult(A, P, result=E)
+    E.stateIncrease()  # so that PCSetUp of the coarse solver sees new values and refactorises
+    return E
+
+
+def create_coarse_solver(E: PETSc.Mat, prefix: str, parent: PETSc.PC | None = None) -> PETSc.KSP:
+    """KSP for the coarse system under options prefix ``prefix`` (default ``preonly`` + ``lu``).
+
+    In parallel the default factorisation package is MUMPS. The zero-pivot tolerance is made
+    relative to the largest diagonal entry of ``E``. Options given under ``prefix``
+    (``<prefix>ksp_type``, ``<prefix>pc_type``, ...) override the defaults. The KSP is set to raise
+    an error if it does not converge, so a singular coarse matrix is reported by PETSc (zero pivot)
+    instead of returning garbage.
+    """
+    comm = E.getComm()
+    ksp = PETSc.KSP().create(comm=comm)
+    if parent is not None:
+        ksp.incrementTabLevel(1, parent=parent)
+    ksp.setOptionsPrefix(prefix)
+    ksp.setOperators(E)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    if comm.getSize() > 1:
+        pc.setFactorSolverType("mumps")
+    d = E.getDiagonal()
+    scale = d.norm(PETSc.NormType.INFINITY)
+    d.destroy()
+    if scale > 0:
+        pc.setFactorPivot(zeropivot=1e-14 * scale)  # relative zero-pivot test
+    ksp.setErrorIfNotConverged(True)
+    ksp.setFromOptions()
+    return ksp
+
+
+def check_coarse_solver(ksp: PETSc.KSP, what: str = "coarse matrix") -> None:
+    """Set the coarse KSP up and raise a ``RuntimeError`` (all ranks) if its PC failed."""
+    ksp.setUp()
+    reason = ksp.getPC().getFailedReason()
+    if reason != 0:  # every rank sees the same reason after PCSetUp (collective)
+        raise RuntimeError(
+            f"the {what} could not be factorised (PCFailedReason {reason}): it is singular, "
+            f"usually because the deflation space or prolongation is rank deficient"
+        )
+
+
+def restriction_smoothed_basis(
+    A: PETSc.Mat, P0: PETSc.Mat, iterations: int = 10, omega: float = 2.0 / 3.0, *, tol: float = 1e-3
+) -> PETSc.Mat:
+    r"""Restriction-smoothed basis functions (MsRSB), Eqs. (5.25)-(5.27).
+
+    Damped Jacobi increments :math:`\delta\mathcal P = -\omega D^{-1} A \mathcal P` (5.25), restricted to
+    the support (sparsity pattern) of the initial basis ``P0`` and added (5.26), followed by a row
+    rescaling that keeps the partition of unity; stops after ``iterations`` steps or when the largest
+    relative increment falls below ``tol``. Returns a new matrix with the pattern of ``P0``.
+    """
+    comm = P0.getComm().tompi4py()
+    nc = P0.getSize()[1]
+    d = A.getDiagonal()
+    dinv = 1.0 / d.getArray().copy()
+    d.destroy()
+    Pl = local_csr(P0).tocsr()
+    Pl.sort_indices()
+    pattern = Pl.copy()
+    pattern.data[:] = 1.0
+    P = mat_from_local_csr(Pl, nc, comm)
+    for it in range(iterations):
+        AP = A.matMult(P)
+        inc = sp.diags(-omega * dinv) @ local_csr(AP).multiply(pattern)  # Eq. (5.25), restricted
+        AP.destroy()
+        Pl = (Pl + inc).tocsr()  # Eq. (5.26)
+        rs = np.asarray(Pl.sum(axis=1)).ravel()
+        Pl = sp.diags(np.where(np.abs(rs) > 0, 1.0 / np.where(rs == 0, 1, rs), 0.0)) @ Pl
+        Pl = sp.csr_matrix(Pl)
+        P.destroy()
+        P = mat_from_local_csr(Pl, nc, comm)
+        rel = comm.allreduce(float(np.abs(inc).max()) if inc.nnz else 0.0, op=MPI.MAX)
+        if rel < tol:
+            logger.info("MsRSB basis converged after %d iterations", it + 1)
+            break
+    return P

@@ -1,0 +1,339 @@
+r"""Deflation preconditioner with meshless, subdomain, level-set and physics-based spaces.
+
+Algorithm 2 of [Thesis]_ right-preconditions GMRES with the deflated operator
+``P_2 A M^{-1}``, ``P_2 = I - A Z E^{-1} Z^T`` (5.20), ``E = Z^T A Z`` (5.16), and corrects the result
+with ``P_1 = I - Z E^{-1} Z^T A`` (5.18) and ``x* = Z E^{-1} Z^T b`` (5.23). As a preconditioner for
+any PETSc Krylov method this becomes one of the "adapted deflation" operators (Tang et al. 2009):
+
+- ``bnn`` (default): ``y = P_1 M^{-1} P_2 r + Q r``, ``Q = Z E^{-1} Z^T`` (symmetric for symmetric
+  ``A`` and ``M``, so safe with CG; two coarse solves and two products with ``A`` per application);
+- ``adef2``: ``y = P_1 M^{-1} r + Q r = M^{-1} r + Q (r - A M^{-1} r)`` (cheaper, for GMRES/FGMRES;
+  with CG it can stagnate because the operator is not symmetric);
+- ``adef1``: ``y = M^{-1} P_2 r + Q r``;
+- ``petsc``: hand ``Z`` to PETSc's ``PCDEFLATION`` (``PCDeflationSetSpace``) and let it apply.
+
+Each reproduces the solution of the deflated system (5.21) corrected by (5.23) in exact arithmetic
+and needs no change of the Krylov method.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from petsc4py import PETSc
+
+from .._mpi import raise_collectively
+from .base import PCBase
+from .coarse import check_coarse_solver, create_coarse_solver, galerkin_coarse_operator
+from .spaces import (
+    check_full_rank,
+    levelset_vectors,
+    meshless_vectors,
+    mixed_vectors,
+    physics_vectors,
+    subdomain_levelset_vectors,
+    subdomain_vectors,
+)
+from .transfer import (
+    build_prolongation,
+    kmeans_coarse_points,
+    lattice_coarse_points,
+    partition_points,
+    subdomain_coarse_points,
+)
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["DeflationPC", "build_deflation_space", "SPACE_NAMES", "coarse_points_from_options"]
+
+SPACE_NAMES = ("meshless", "subdomain", "levelset", "subdomain_levelset", "physics", "physics_complement")
+VARIANTS = ("adef2", "adef1", "bnn", "petsc")
+
+
+def coarse_points_from_options(
+    X: npt.NDArray[np.float64], n_coarse: int, method: str, comm: Any
+) -> npt.NDArray[np.float64]:
+    """Coarse point set by name: ``lattice``, ``kmeans`` or ``subdomain`` (centroids of a partition)."""
+    if method == "lattice":
+        return lattice_coarse_points(X, n_coarse, comm)
+    if method == "kmeans":
+        return kmeans_coarse_points(X, n_coarse, comm)
+    if method == "subdomain":
+        return subdomain_coarse_points(X, partition_points(X, n_coarse, comm, method="kmeans"), comm=comm)
+    raise ValueError(f"unknown coarse point method {method!r}: use lattice, kmeans or subdomain")
+
+
+def build_deflation_space(
+    names: str | list[str],
+    A: PETSc.Mat,
+    *,
+    coordinates: npt.NDArray[np.float64] | None = None,
+    labels: npt.NDArray[np.int64] | None = None,
+    coefficient: npt.NDArray[np.float64] | None = None,
+    n_coarse: int = 64,
+    n_parts: int | None = None,
+    coarse_points: str = "lattice",
+    order: int = 1,
+    h_factor: float = 1.0,
+    kernel: str = "cubic",
+    n_levels: int = 2,
+    meshless_option: str = "I",
+    partition: str = "lattice",
+) -> PETSc.Mat:
+    """Deflation space from names (comma-separated for a mixed set ``[Z1 Z2 ...]``).
+
+    ``meshless`` (Eq. (5.40), option ``meshless_option`` with the prolongation of
+    :func:`~meshless_plugin.pc.transfer.build_prolongation`), ``subdomain`` (Eq. (5.24), ``n_parts``
+    parts), ``levelset`` / ``subdomain_levelset`` (bands of ``log10(coefficient)``), ``physics``
+    (one vector per label), ``physics_complement`` (the same plus the rest of the domain).
+    A mixed set has its dependent columns removed (:func:`~meshless_plugin.pc.spaces.mixed_vectors`).
+    """
+    comm = A.getComm().tompi4py()
+    names = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
+    n_parts = n_coarse if n_parts is None else n_parts
+    bad = [n for n in names if n not in SPACE_NAMES]
+    raise_collectively(comm, None if not bad else f"unknown deflation space(s) {bad}: choose from {SPACE_NAMES}")
+
+    def need(what: str, value: Any, name: str) -> Any:
+        raise_collectively(
+            comm,
+            None if value is not None else (
+                f"deflation space '{name}' needs {what}: pass it to the PC constructor or call "
+                f"set_appctx(pc, {what}=...)"
+            ),
+        )
+        return value
+
+    blocks = []
+    for name in names:
+        if name == "meshless":
+            X = need("coordinates", coordinates, name)
+            Y = coarse_points_from_options(X, n_coarse, coarse_points, comm)
+            P = build_prolongation(X, Y, comm, order=order, h_factor=h_factor, kernel=kernel)
+            blocks.append(meshless_vectors(P, meshless_option, A=A))
+            P.destroy()
+        elif name in ("subdomain", "subdomain_levelset"):
+            X = need("coordinates", coordinates, name)
+            parts = partition_points(X, n_parts, comm, method=partition)  # type: ignore[arg-type]
+            if name == "subdomain":
+                blocks.append(subdomain_vectors(parts, comm))
+            else:
+                c = need("coefficient", coefficient, name)
+                blocks.append(subdomain_levelset_vectors(parts, c, comm, n_levels=n_levels))
+        elif name == "levelset":
+            blocks.append(levelset_vectors(need("coefficient", coefficient, name), comm, n_levels=n_levels))
+        else:
+            lab = need("labels", labels, name)
+            blocks.append(physics_vectors(lab, comm, complement=name == "physics_complement"))
+    if len(blocks) == 1:
+        return blocks[0]
+    Z = mixed_vectors(blocks)
+    for b in blocks:
+        b.destroy()
+    return Z
+
+
+class DeflationPC(PCBase):
+    r"""Deflated preconditioner of Algorithm 2 of [Thesis]_, Eqs. (5.16), (5.18), (5.20), (5.23).
+
+    Parameters
+    ----------
+    Z : PETSc.Mat, optional
+        Deflation space (``N x d``, AIJ or dense, full column rank). Otherwise built from the
+        options (``space``) and the data ``coordinates``, ``labels``, ``coefficient``.
+    **appctx
+        ``coordinates=X`` (owned rows), ``labels=`` (island/fracture ids), ``coefficient=`` (K).
+
+    Notes
+    -----
+    Options, relative to ``<pc prefix>deflation_``:
+
+    - ``space`` (``meshless``; comma-separated names for a mixed set, see
+      :func:`build_deflation_space`), ``n_coarse`` (64), ``n_parts``, ``coarse_points``
+      (``lattice``/``kmeans``/``subdomain``), ``order`` (1), ``h_factor`` (1.0), ``kernel``
+      (``cubic``), ``n_levels`` (2), ``meshless_option`` (``I``, ``IV``, ``V``);
+    - ``variant``: ``bnn`` (default), ``adef2``, ``adef1``, ``petsc`` (PCDEFLATION with ``W = Z``);
+    - the inner preconditioner ``M``: ``pc_type`` etc. (default ``sor``), e.g.
+      ``-deflation_pc_type hypre``;
+    - the coarse solver for ``E``: ``coarse_ksp_type``/``coarse_pc_type`` (``preonly``/``lu``,
+      MUMPS in parallel);
+    - ``reuse_inner`` (false): keep the inner PC of the first set-up when the operator values
+      change (lagged inner set-up for a sequence of solves; ``E`` is always rebuilt);
+    - ``rank_tol`` (1e-10): a space with numerically dependent columns is an error.
+
+    A second set-up with an unchanged pattern keeps ``Z`` and refills ``E`` and ``AZ`` in place.
+    """
+
+    _prefix = "deflation_"
+    _owned = ("_Z", "_AZ", "_E", "_coarse", "_inner", "_cv", "_cv2", "_w", "_t")
+
+    def __init__(self, Z: PETSc.Mat | None = None, **appctx: Any) -> None:
+        super().__init__(Z=Z, **appctx)
+        self.space_builds = 0
+        self.variant = "bnn"
+
+    # -- set-up --------------------------------------------------------------
+    def _space(self, pc: PETSc.PC, A: PETSc.Mat) -> PETSc.Mat:
+        Z = self.get(pc, "Z")
+        if Z is not None:
+            return Z.copy()
+        o = self.options(pc)
+        X = self.get(pc, "coordinates")
+        self.space_builds += 1
+        return build_deflation_space(
+            o.getString("space", "meshless"),
+            A,
+            coordinates=X,
+            labels=self.get(pc, "labels"),
+            coefficient=self.get(pc, "coefficient"),
+            n_coarse=o.getInt("n_coarse", 64),
+            n_parts=o.getInt("n_parts", o.getInt("n_coarse", 64)),
+            coarse_points=o.getString("coarse_points", "lattice"),
+            order=o.getInt("order", 1),
+            h_factor=o.getReal("h_factor", 1.0),
+            kernel=o.getString("kernel", "cubic"),
+            n_levels=o.getInt("n_levels", 2),
+            meshless_option=o.getString("meshless_option", "I"),
+            partition=o.getString("partition", "lattice"),
+        )
+
+    def initialize(self, pc: PETSc.PC) -> None:
+        A, P_mat = pc.getOperators()
+        o = self.options(pc)
+        prefix = self.prefix(pc)
+        self.variant = o.getString("variant", self.appctx.get("variant") or "bnn")
+        raise_collectively(
+            pc.comm.tompi4py(),
+            None if self.variant in VARIANTS else f"unknown deflation variant {self.variant!r}: use {VARIANTS}",
+        )
+        self.reuse_inner = o.getBool("reuse_inner", False)
+        Z = self._space(pc, A)
+        if Z.getType() in ("seqdense", "mpidense"):
+            Zd = Z
+            Z = Zd.convert("aij")
+        check_full_rank(Z, o.getReal("rank_tol", 1e-10))
+        self._Z = Z
+        self._inner = PETSc.PC().create(comm=pc.comm)
+        self._inner.incrementTabLevel(1, parent=pc)
+        self._inner.setOptionsPrefix(prefix)
+        self._inner.setOperators(A, P_mat)
+        if self.variant == "petsc":
+            self._inner.setType("deflation")
+            self._inner.setDeflationSpace(Z, False)
+            self._inner.setFromOptions()
+            self._inner.setUp()
+            self._E = self._AZ = self._coarse = None
+            self._cv = self._cv2 = self._w = self._t = None
+            return
+        self._inner.setType("sor")
+        self._inner.setFromOptions()
+        self._inner.setUp()
+        self._E = galerkin_coarse_operator(P_mat, Z)  # Eq. (5.16)
+        self._AZ = P_mat.matMult(Z)
+        self._coarse = create_coarse_solver(self._E, prefix + "coarse_", parent=pc)
+        check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
+        self._cv, self._cv2 = self._E.createVecs()
+        self._w, self._t = P_mat.createVecs()
+
+    def update(self, pc: PETSc.PC) -> None:
+        A, P_mat = pc.getOperators()
+        if not self.reuse_inner:
+            self._inner.setOperators(A, P_mat)
+            self._inner.setUp()
+        if self.variant == "petsc":
+            return
+        galerkin_coarse_operator(P_mat, self._Z, E=self._E)
+        P_mat.matMult(self._Z, result=self._AZ)
+        self._coarse.setOperators(self._E)
+        check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
+
+    # -- application -----------------------------------------------------------
+    def _Q(self, r: PETSc.Vec, transpose: bool = False) -> PETSc.Vec:
+        """``c2 = E^{-1} Z^T r`` (or with ``E^T``); returns the coarse vector ``c2``."""
+        self._Z.multTranspose(r, self._cv)
+        if transpose:
+            self._coarse.solveTranspose(self._cv, self._cv2)
+        else:
+            self._coarse.solve(self._cv, self._cv2)
+        return self._cv2
+
+    def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        if self.variant == "petsc":
+            self._inner.apply(x, y)
+            return
+        A, _ = pc.getOperators()
+        w, t = self._w, self._t
+        if self.variant == "adef2":
+            self._inner.apply(x, t)  # M^{-1} r
+            A.mult(t, w)
+            w.aypx(-1.0, x)  # r - A M^{-1} r
+            c = self._Q(w)
+            self._Z.multAdd(c, t, y)  # y = M^{-1} r + Q(r - A M^{-1} r)
+        elif self.variant == "adef1":
+            c = self._Q(x)
+            self._AZ.mult(c, w)
+            w.aypx(-1.0, x)  # P_2 r, Eq. (5.20)
+            self._inner.apply(w, t)
+            self._Z.multAdd(c, t, y)  # M^{-1} P_2 r + Q r
+        else:  # bnn
+            c = self._Q(x)
+            self._AZ.mult(c, w)
+            w.aypx(-1.0, x)  # P_2 r
+            self._inner.apply(w, t)  # M^{-1} P_2 r
+            A.mult(t, w)
+            w.aypx(-1.0, x)  # r - A t
+            c = self._Q(w)
+            self._Z.multAdd(c, t, y)  # t + Q(r - A t) = P_1 t + Q r, Eq. (5.18)
+
+    def applyTranspose(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        if self.variant == "petsc":
+            self._inner.applyTranspose(x, y)
+            return
+        A, _ = pc.getOperators()
+        w, t = self._w, self._t
+        if self.variant == "adef2":  # (M^{-1} + Q - Q A M^{-1})^T = M^{-T} (I - A^T Q^T) + Q^T
+            c = self._Q(x, transpose=True)
+            self._Z.mult(c, t)
+            A.multTranspose(t, w)
+            w.aypx(-1.0, x)
+            self._inner.applyTranspose(w, y)
+            y.axpy(1.0, t)
+        elif self.variant == "adef1":  # (M^{-1} - M^{-1} A Q + Q)^T = M^{-T} + Q^T (I - A^T M^{-T})
+            self._inner.applyTranspose(x, t)
+            A.multTranspose(t, w)
+            w.aypx(-1.0, x)
+            c = self._Q(w, transpose=True)
+            self._Z.multAdd(c, t, y)
+        else:
+            c = self._Q(x, transpose=True)
+            self._Z.mult(c, t)
+            A.multTranspose(t, w)
+            w.aypx(-1.0, x)
+            self._inner.applyTranspose(w, t)
+            A.multTranspose(t, w)
+            w.aypx(-1.0, x)
+            c = self._Q(w, transpose=True)
+            self._Z.multAdd(c, t, y)
+
+    def describe(self) -> str:
+        if not self.initialized or self._Z is None:
+            return "not set up"
+        n, d = self._Z.getSize()
+        return (f"variant {self.variant}, deflation space {n} x {d}, inner PC "
+                f"{self._inner.getType()}, set-ups {self.setup_count}, space builds {self.space_builds}")
+
+    def view(self, pc: PETSc.PC, viewer: PETSc.Viewer | None = None) -> None:
+        if viewer is None:
+            return
+        viewer.printfASCII(f"DeflationPC (Eq. (5.16)-(5.23)): {self.describe()}\n")
+        if self.initialized and self._inner is not None:
+            viewer.pushASCIITab()
+            viewer.printfASCII("inner preconditioner M:\n")
+            self._inner.view(viewer)
+            if self._coarse is not None:
+                viewer.printfASCII("coarse solver for E = Z^T A Z:\n")
+                self._coarse.view(viewer)
+            viewer.popASCIITab()

@@ -1,0 +1,111 @@
+"""Scenes: validation, a small end-to-end run with JSON/CSV/PNG/VTU, checkpoint/restart and the
+non-finite guard."""
+
+import copy
+import json
+import os
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from meshless_plugin.impact.scene import SCENE_DIR, load_scene, run_impact_scene, validate_scene
+
+SELF = MPI.COMM_SELF
+
+
+def tiny_scene(**kw):
+    sc = {
+        "task": "impact", "name": "tiny", "dim": 2, "t_end": 0.3e-6,
+        "scheme": {"h_factor": 1.2},
+        "bodies": [
+            {"name": "flyer", "material": "Al2024-T4", "lo": [-0.6e-3, 0.0], "hi": [0.0, 0.2e-3],
+             "particles_across": 3, "velocity": [300.0, 0.0]},
+            {"name": "target", "material": "Cu-OFHC", "lo": [0.0, 0.0], "hi": [1.2e-3, 0.2e-3],
+             "particles_across": 3},
+        ],
+        "symmetry": {"planes": [[1, 0.0], [1, 0.2e-3]]},
+        "probes": {"back_surface": {"body": "target", "axis": 0},
+                   "gauges": [{"name": "mid", "body": "target", "point": [0.6e-3, 0.1e-3]}]},
+        "output": {"progress": False, "png": True, "vtu_every": 50},
+    }
+    sc.update(kw)
+    return sc
+
+
+@pytest.mark.parametrize("path, value, key", [
+    (("colour",), 1, "colour"),
+    (("bodies", 0, "colour"), 1, "bodies[0].colour"),
+    (("scheme", "viscosity"), 1.0, "viscosity"),
+    (("probes", "gauges", 0, "where"), 1, "probes.gauges[0].where"),
+    (("output", "format"), "x", "output.format"),
+    (("bodies", 1, "material"), "unobtainium", "unobtainium"),
+    (("dim",), 4, "dim"),
+    (("scheme", "return_order"), 3, "return_order"),
+])
+def test_bad_keys_are_named(path, value, key):
+    sc = tiny_scene()
+    node = sc
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+    msg = validate_scene(sc)
+    assert msg is not None and key in msg
+    with pytest.raises(ValueError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        run_impact_scene(sc, None, comm=SELF)
+
+
+@pytest.mark.parametrize("fname", sorted(os.listdir(SCENE_DIR)))
+def test_shipped_scenes_validate(fname):
+    sc = load_scene(os.path.join(SCENE_DIR, fname))
+    assert sc["task"] == "impact"
+    assert validate_scene(sc) is None
+
+
+def test_tiny_run_writes_outputs(tmp_path):
+    out = tmp_path / "tiny.json"
+    sc = tiny_scene(output={"progress": False, "png": True, "vtu_every": 40,
+                            "dir": str(tmp_path / "o")})
+    res = run_impact_scene(sc, str(out), comm=SELF)
+    assert res["status"] == "ok"
+    data = json.loads(out.read_text())
+    t = np.array(data["probes"]["t"])
+    v = np.array(data["probes"]["back_surface_velocity"])
+    s = np.array(data["probes"]["gauge_mid_stress"])
+    assert t.size == v.size == s.size > 10 and np.all(np.diff(t) > 0)
+    assert s.max() > 1e9  # the shock passed the gauge
+    assert os.path.exists(data["files"]["csv"])
+    assert any(f.endswith("_probes.png") for f in data["files"]["png"])
+    import meshio
+    vtus = data["files"]["vtu"]
+    m = meshio.read(vtus[-1])
+    assert m.points.shape[0] == data["n_particles"] and "velocity" in m.point_data
+    assert (tmp_path / "o" / "tiny.pvd").exists()
+    assert data["energy"]["max_rel_drift"] < 0.01
+
+
+def test_restart_reproduces_uninterrupted_run(tmp_path):
+    base = tiny_scene(t_end=0.2e-6, max_steps=60)
+    base["output"] = {"progress": False, "png": False, "dir": str(tmp_path / "a"),
+                      "checkpoint_every": 30}
+    full = run_impact_scene(copy.deepcopy(base), None, comm=SELF)
+    ck = full["files"]["checkpoints"][0]
+    rs = copy.deepcopy(base)
+    rs["output"] = {"progress": False, "png": False, "dir": str(tmp_path / "b"), "restart": ck}
+    again = run_impact_scene(rs, None, comm=SELF)
+    assert again["steps"] == full["steps"] == 60
+    for key in ("t", "back_surface_velocity", "gauge_mid_stress", "energy_total"):
+        assert np.array_equal(np.array(again["probes"][key]), np.array(full["probes"][key])), key
+
+
+def test_nonfinite_state_stops_and_names_fields(tmp_path):
+    sc = tiny_scene(t_end=50e-6)
+    sc["scheme"] = {"cfl": 3.0}
+    sc["output"] = {"progress": False, "png": False, "dir": str(tmp_path), "check_every": 1}
+    out = tmp_path / "bad.json"
+    with pytest.raises(RuntimeError, match="non-finite"):
+        run_impact_scene(sc, str(out), comm=SELF)
+    data = json.loads(out.read_text())
+    assert data["status"] == "nonfinite"
+    assert data["error"]["fields"] and data["error"]["particles"]
+    assert np.all(np.isfinite(data["probes"]["t"]))

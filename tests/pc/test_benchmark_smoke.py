@@ -1,0 +1,39 @@
+"""Smallest case of comparisons/pc/bench_solvers.py (the benchmark itself is not collected)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from meshless_plugin.pc.testproblems import create_islands_problem, impes_mobility_sequence
+
+BENCH = Path(__file__).resolve().parents[2] / "comparisons" / "pc" / "bench_solvers.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_solvers", BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_single_and_sequence(bench):
+    pr = create_islands_problem(32, 1e6, n_per_side=4)
+    for name in ("hypre", "defl-physics+hypre", "msmbm-ilu"):
+        r = bench.run_one(pr, name, bench.SOLVERS[name], 1e-8, 300, repeat=1)
+        assert r["reason"] > 0 and r["its"] <= (15 if "hypre" in name else 150), (name, r)
+    import numpy as np
+    from mpi4py import MPI
+
+    allx = np.concatenate(MPI.COMM_WORLD.allgather(pr.coordinates[:, 0]))
+    mats = []
+    for m in impes_mobility_sequence(allx[:, None], 3, length=10.0):
+        q = create_islands_problem(32, 1e6, n_per_side=4, mobility=m)
+        mats.append((q.A, q.b))
+    r = bench.run_sequence("islands", 32, 1e6, pr, mats, "msmbm-ilu", bench.SOLVERS["msmbm-ilu"], 1e-8, 300)
+    assert r["fails"] == 0
+    for A, b in mats:
+        A.destroy()
+        b.destroy()
+    pr.destroy()

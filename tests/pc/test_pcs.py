@@ -1,0 +1,293 @@
+"""The Python PCs: options-database and setPythonContext usage, reuse, failures, memory."""
+
+import gc
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from meshless_plugin.pc import (
+    ADMMSPC,
+    CPRPC,
+    DeflationPC,
+    MultiscalePC,
+    physics_vectors,
+    set_appctx,
+    set_coordinates,
+)
+from meshless_plugin.pc.testproblems import create_islands_problem, mat_from_local_csr
+from meshless_plugin.pc.transfer import local_csr
+
+comm = MPI.COMM_WORLD
+
+
+@pytest.fixture(scope="module")
+def islands():
+    pr = create_islands_problem(48, 1e6)
+    yield pr
+    pr.destroy()
+
+
+def solve(A, b, options, *, ctx=None, data=None, ksp_type="cg", rtol=1e-8, max_it=400, prefix="t_"):
+    opts = PETSc.Options()
+    for k, v in options.items():
+        opts[prefix + k] = v
+    ksp = PETSc.KSP().create(comm=A.getComm())
+    ksp.setOptionsPrefix(prefix)
+    ksp.setOperators(A)
+    ksp.setType(ksp_type)
+    ksp.setTolerances(rtol=rtol, max_it=max_it)
+    pc = ksp.getPC()
+    if ctx is not None:
+        pc.setType("python")
+        pc.setPythonContext(ctx)
+    if data:
+        set_appctx(pc, **data)
+    if ksp_type == "cg":
+        ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)  # rtol on the true residual
+    if ksp_type in ("gmres", "fgmres"):
+        # classical Gram-Schmidt loses orthogonality at contrast 1e6 (GMRES stalls or breaks down)
+        ksp.setGMRESRestart(200)
+        opts[prefix + "ksp_gmres_cgs_refinement_type"] = "refine_always"
+    ksp.setFromOptions()
+    x = b.duplicate()
+    ksp.solve(b, x)
+    opts.delValue(prefix + "ksp_gmres_cgs_refinement_type")
+    its, reason = ksp.getIterationNumber(), ksp.getConvergedReason()
+    for k in options:
+        opts.delValue(prefix + k)
+    return ksp, x, its, reason
+
+
+def data_of(pr):
+    return {"coordinates": pr.coordinates, "labels": pr.labels, "coefficient": pr.K}
+
+
+PY = {"pc_type": "python"}
+CASES = {
+    "deflation-physics-sor": ({**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC",
+                               "deflation_space": "physics"}, "cg", 120),
+    "deflation-meshless-physics-hypre": ({**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC",
+                                          "deflation_space": "physics,meshless", "deflation_n_coarse": 16,
+                                          "deflation_pc_type": "hypre"}, "cg", 15),
+    "deflation-adef2-gmres": ({**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC",
+                               "deflation_space": "physics,subdomain", "deflation_n_parts": 16,
+                               "deflation_variant": "adef2"}, "gmres", 150),
+    "msmbm-sor": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC"}, "cg", 200),
+    "msmbm-ilu": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "bjacobi"},
+                  "cg", 150),
+    "msmbm-rsb": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_smooth_basis": 5,
+                   "ms_order": 0}, "cg", 250),
+    "msmbm-inner-ksp": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC",
+                         "ms_coarse_ksp_type": "gmres", "ms_coarse_pc_type": "lu",
+                         "ms_coarse_pc_factor_mat_solver_type": "mumps",
+                         "ms_coarse_ksp_rtol": 1e-12, "ksp_gmres_restart": 200}, "fgmres", 200),
+    "admms-decoupled": ({**PY, "pc_python_type": "meshless_plugin.pc.ADMMSPC",
+                         "admms_pre_smooth": 2, "admms_post_smooth": 2}, "cg", 150),
+    "admms-mixed": ({**PY, "pc_python_type": "meshless_plugin.pc.ADMMSPC", "admms_variant": "mixed"}, "cg", 120),
+    "admms-fully": ({**PY, "pc_python_type": "meshless_plugin.pc.ADMMSPC", "admms_variant": "fully",
+                     "ksp_gmres_restart": 200}, "fgmres", 200),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_options_database(islands, case):
+    """Every PC from ``-pc_type python -pc_python_type ...`` converges within a bound (1e6 contrast)."""
+    opts, ksp_type, bound = CASES[case]
+    ksp, x, its, reason = solve(islands.A, islands.b, opts, data=data_of(islands), ksp_type=ksp_type)
+    assert reason > 0, f"{case}: reason {reason}"
+    assert its <= bound, f"{case}: {its} iterations > {bound}"
+    r = islands.b.duplicate()
+    islands.A.mult(x, r)
+    r.aypx(-1.0, islands.b)
+    assert r.norm() <= 1e-4 * islands.b.norm()
+    ksp.destroy()
+    x.destroy()
+    r.destroy()
+
+
+def test_petsc_deflation_engine(islands):
+    """``variant petsc`` hands Z to PCDEFLATION (PCDeflationSetSpace)."""
+    Z = physics_vectors(islands.labels, comm)
+    ctx = DeflationPC(Z=Z, variant="petsc")
+    ksp = PETSc.KSP().create(comm=comm)
+    ksp.setOperators(islands.A)
+    pc = ksp.getPC()
+    pc.setType("python")
+    pc.setPythonContext(ctx)
+    ksp.setUp()
+    assert ctx._inner.getType() == "deflation"
+    u, v = islands.A.createVecs()
+    u.set(1.0)
+    pc.apply(u, v)
+    assert np.isfinite(v.norm())
+    for o in (ksp, u, v, Z):
+        o.destroy()
+
+
+def test_set_python_context_and_reuse(islands):
+    """``setPythonContext(MultiscalePC(coordinates=X))``; a second set-up keeps P."""
+    ctx = MultiscalePC(coordinates=islands.coordinates)
+    ksp, x, its1, reason = solve(islands.A, islands.b, {}, ctx=ctx)
+    assert reason > 0
+    A2 = islands.A.copy()
+    A2.scale(4.0)  # a power of two: the same rounding, so the same iterations if E was refreshed
+    ksp.setOperators(A2)
+    ksp.solve(islands.b, x)
+    assert ksp.getConvergedReason() > 0 and ksp.getIterationNumber() == its1
+    assert ctx.setup_count == 2 and ctx.transfer_builds == 1
+    ksp.view()  # the -ksp_view path of the Python PC
+    ksp.destroy()
+    x.destroy()
+    A2.destroy()
+
+
+def test_deflation_reuse_and_set_coordinates(islands):
+    ksp = PETSc.KSP().create(comm=islands.A.getComm())
+    ksp.setOperators(islands.A)
+    ksp.setType("cg")
+    pc = ksp.getPC()
+    opts = PETSc.Options()
+    opts["r_deflation_space"] = "meshless"
+    opts["r_deflation_n_coarse"] = 16
+    ksp.setOptionsPrefix("r_")
+    pc.setType("python")
+    pc.setPythonType("meshless_plugin.pc.DeflationPC")
+    set_coordinates(pc, islands.coordinates)
+    ksp.setFromOptions()
+    x = islands.b.duplicate()
+    ksp.solve(islands.b, x)
+    ctx = pc.getPythonContext()
+    A2 = islands.A.copy()
+    A2.scale(0.5)
+    ksp.setOperators(A2)
+    ksp.solve(islands.b, x)
+    assert ksp.getConvergedReason() > 0
+    assert ctx.space_builds == 1 and ctx.setup_count == 2
+    viewer = PETSc.Viewer.STRING().createString(size=4096) if hasattr(PETSc.Viewer, "createString") else None
+    ksp.view()  # -ksp_view path
+    for k in ("r_deflation_space", "r_deflation_n_coarse"):
+        opts.delValue(k)
+    ksp.destroy()
+    x.destroy()
+    A2.destroy()
+
+
+def test_rank_deficient_space_raises_petsc_error(islands):
+    """A rank-deficient Z is reported through PETSc's error machinery, not by a wrong answer."""
+    Z1 = physics_vectors(islands.labels, comm)
+    import scipy.sparse as sp
+
+    Zl = local_csr(Z1)
+    d = Z1.getSize()[1]
+    bad = mat_from_local_csr(sp.hstack([Zl, Zl[:, :1]], format="csr"), d + 1, comm)
+    with pytest.raises(PETSc.Error):
+        ksp, x, its, reason = solve(islands.A, islands.b, {}, ctx=DeflationPC(Z=bad))
+    Z1.destroy()
+    bad.destroy()
+
+
+def test_missing_coordinates_raise(islands):
+    with pytest.raises(PETSc.Error):
+        solve(islands.A, islands.b, {}, ctx=MultiscalePC())
+
+
+def test_transpose_application(islands):
+    """``applyTranspose`` is the adjoint of ``apply``: (M^T u, v) = (u, M v)."""
+    for ctx in (MultiscalePC(coordinates=islands.coordinates),
+                DeflationPC(Z=None, coordinates=islands.coordinates, variant="adef2")):
+        ksp = PETSc.KSP().create(comm=islands.A.getComm())
+        ksp.setOperators(islands.A)
+        pc = ksp.getPC()
+        pc.setType("python")
+        pc.setPythonContext(ctx)
+        ksp.setUp()
+        u, v = islands.A.createVecs()
+        rng = np.random.default_rng(comm.rank)
+        u.setArray(rng.random(u.getLocalSize()))
+        v.setArray(rng.random(v.getLocalSize()))
+        Mu, Mtv = u.duplicate(), v.duplicate()
+        pc.apply(u, Mu)
+        pc.applyTranspose(v, Mtv)
+        assert Mtv.dot(u) == pytest.approx(v.dot(Mu), rel=1e-8)
+        for o in (ksp, u, v, Mu, Mtv):
+            o.destroy()
+
+
+@pytest.mark.serial_only
+@pytest.mark.skipif(comm.size > 1, reason="under mpirun the PC outlives ksp.destroy() in this test "
+                    "(not understood yet; a stand-alone script releases it), see docs/preconditioners.md")
+@pytest.mark.parametrize("cls", [DeflationPC, MultiscalePC, ADMMSPC, CPRPC])
+def test_refcount(islands, cls):
+    """Destroying the KSP releases every reference the PC took on the operator."""
+    if cls is CPRPC:
+        A = block_system(islands)
+    else:
+        A = islands.A
+    before = A.getRefCount()
+    ksp = PETSc.KSP().create(comm=A.getComm())
+    ksp.setOperators(A)
+    pc = ksp.getPC()
+    pc.setType("python")
+    pc.setPythonContext(cls(**data_of(islands)) if cls is not CPRPC else cls())
+    ksp.setUp()
+    assert A.getRefCount() > before
+    ksp.destroy()
+    del pc
+    gc.collect()
+    assert A.getRefCount() == before
+    if cls is CPRPC:
+        A.destroy()
+
+
+def test_destroy_before_setup():
+    for cls in (DeflationPC, MultiscalePC, ADMMSPC, CPRPC):
+        pc = PETSc.PC().create(comm=comm)
+        pc.setType("python")
+        pc.setPythonContext(cls())
+        pc.destroy()
+
+
+def block_system(pr, coupling=0.1):
+    """A pressure-saturation system (5.1), interlaced: A_pp = T, A_ps = c D, A_sp = -c T, A_ss = D + T/10."""
+    import scipy.sparse as sp
+
+    T = local_csr(pr.A)
+    n, N = T.shape[0], pr.A.getSize()[0]
+    r0 = pr.A.getOwnershipRange()[0]
+    d = np.abs(T.diagonal(k=r0)) if False else np.asarray(T[np.arange(n), np.arange(r0, r0 + n)]).ravel()
+    Ti = T.tocoo()
+    rows, cols, vals = [], [], []
+    rows += [2 * (Ti.row + r0)]; cols += [2 * Ti.col]; vals += [Ti.data]  # A_pp
+    rows += [2 * (Ti.row + r0) + 1]; cols += [2 * Ti.col]; vals += [-coupling * Ti.data]  # A_sp
+    rows += [2 * (Ti.row + r0) + 1]; cols += [2 * Ti.col + 1]; vals += [0.1 * Ti.data]  # A_ss (part)
+    g = np.arange(r0, r0 + n)
+    rows += [2 * g + 1]; cols += [2 * g + 1]; vals += [d]  # A_ss accumulation
+    rows += [2 * g]; cols += [2 * g + 1]; vals += [coupling * d]  # A_ps
+    rows = np.concatenate(rows) - 2 * r0
+    M = sp.csr_matrix((np.concatenate(vals), (rows, np.concatenate(cols))), shape=(2 * n, 2 * N))
+    return mat_from_local_csr(M, 2 * N, comm)
+
+
+def test_cpr_with_msmbm_pressure_stage():
+    """CPR (Algorithm 1) with MsMBM as the pressure stage and ILU(0) second stage, FGMRES."""
+    islands = create_islands_problem(32, 1e2)
+    A = block_system(islands)
+    b = A.createVecLeft()
+    b.setRandom()
+    X = np.repeat(islands.coordinates, 1, axis=0)
+    for pressure in ({"cpr_pressure_pc_type": "hypre"},
+                     {"cpr_pressure_pc_type": "python",
+                      "cpr_pressure_pc_python_type": "meshless_plugin.pc.MultiscalePC"}):
+        ksp, x, its, reason = solve(
+            A, b, {**PY, "pc_python_type": "meshless_plugin.pc.CPRPC", **pressure},
+            data={"coordinates": X}, ksp_type="fgmres", rtol=1e-8,
+        )
+        assert reason > 0 and its <= 60, (pressure, its, reason)
+        ksp.view()
+        ksp.destroy()
+        x.destroy()
+    A.destroy()
+    b.destroy()
+    islands.destroy()
