@@ -1,4 +1,8 @@
-"""JIT-compiled row assembly of the isotropic meshless operators (see :mod:`.isotropic`)."""
+"""JIT-compiled row assembly of the isotropic meshless operators (see :mod:`.isotropic`).
+
+:func:`assemble_rows_fused` serves every gradient definition; :func:`assemble_rows_radial` is the
+lean path for the radial definition (2.31) and gives the same rows (checked to 1e-11 when it was
+written, and by the operator tests through the public API)."""
 
 from __future__ import annotations
 
@@ -75,150 +79,33 @@ def _rel_det(G, ref):
     return abs(det) / (tr / d) ** d
 
 
-@numba.njit(cache=True, error_model="numpy")
-def assemble_rows(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, gdef, scheme, mean,
-                  row_kind, normal, keep_nt, norm, out_indptr, out_cols, out_vals, status, fallback, scale_out):
-    """Fill the CSR arrays (diagonal included, columns sorted by global index) of all owned rows.
-
-    ``status[I]``: 0 ok, 1 isolated, 2 singular correction matrix, 3 singular Gamma.
-    ``fallback[I]``: 1 where Eq. (4.45) fell back from Gamma* to Gamma (and N~ = 0).
-    ``scale_out[I]``: the normalisation factor tr(Gamma^-1)/n of the row (1 for Brookshaw).
-    """
-    dim = x.shape[1]
-    maxdeg = 0
-    for I in range(n_owned):
-        maxdeg = max(maxdeg, indptr[I + 1] - indptr[I])
-    dx = np.zeros((maxdeg, dim))
-    r = np.zeros(maxdeg)
-    w = np.zeros(maxdeg)
-    g = np.zeros((maxdeg, dim))
-    gs = np.zeros((maxdeg, dim))
-    C = np.zeros((dim, dim))
-    N = np.zeros(dim)
-    Nt = np.zeros(dim)
-    Gam = np.zeros((dim, dim))
-    Gs = np.zeros((dim, dim))
-    inv = np.zeros((dim, dim))
-    T = np.zeros(maxdeg)
-    K = np.zeros(dim)
-    for I in range(n_owned):
-        a = indptr[I]
-        n = indptr[I + 1] - a
-        o = out_indptr[I]
-        # columns: neighbours are sorted by global index; insert the diagonal in place
-        gI = gidx[I]
-        pos = 0
-        while pos < n and gidx[indices[a + pos]] < gI:
-            pos += 1
-        for k in range(pos):
-            out_cols[o + k] = gidx[indices[a + k]]
-        out_cols[o + pos] = gI
-        for k in range(pos, n):
-            out_cols[o + k + 1] = gidx[indices[a + k]]
-        status[I] = 0
-        fallback[I] = 0
-        scale_out[I] = 1.0
-        kind = row_kind[I]
-        if kind == ROW_DIRICHLET:
-            for k in range(n + 1):
-                out_vals[o + k] = 0.0
-            out_vals[o + pos] = 1.0
-            continue
-        if n == 0:
-            status[I] = _rows.ROW_ISOLATED
-            for k in range(n + 1):
-                out_vals[o + k] = 0.0
-            out_vals[o + pos] = 1.0
-            continue
-        _rows.row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g)
-        need_c = kind == ROW_NEUMANN or scheme != BROOKSHAW
-        if need_c:
-            det_rel = _rows.correction_matrix(n, a, indices, V, dx, g, C)
-            if not abs(det_rel) > 1e-10:
-                status[I] = _rows.ROW_SINGULAR_C
-                for k in range(n + 1):
-                    out_vals[o + k] = 0.0
-                out_vals[o + pos] = 1.0
-                continue
-            _rows.row_tensors(n, a, indices, V, dx, r, g, C, gs, N, Nt, Gam, Gs)
-        if kind == ROW_NEUMANN:
-            # Eq. (4.85): n . m_I <grad u>_I = g_N, <grad u> from the corrected gradient (4.31);
-            # scaled by 1/h_I so that the row is of the size of the interior rows times h
-            diag = 0.0
-            for k in range(n):
-                J = indices[a + k]
-                c = 0.0
-                for p in range(dim):
-                    c += normal[I, p] * gs[k, p]
-                c *= m[I] * V[J] / h[I]
-                T[k] = c
-                diag -= c
-            for k in range(pos):
-                out_vals[o + k] = T[k]
-            out_vals[o + pos] = diag
-            for k in range(pos, n):
-                out_vals[o + k + 1] = T[k]
-            continue
-        # interior scheme: T_IJ = s_I * mob_IJ * V_J * [(dx . g) / r^2 - K . g*]
-        for p in range(dim):
-            K[p] = 0.0
-        s = 1.0
-        if scheme == BROOKSHAW_CORRECTED:
-            if norm == NORM_INVERSE_TRACE:
-                s = _trace_inv(Gam, inv, norm) / dim
-            else:
-                s = (C[0, 0] + (C[1, 1] if dim > 1 else 0.0) + (C[2, 2] if dim > 2 else 0.0)) / dim  # (4.28)
-        elif scheme == SCHWAIGER:
-            t = _trace_inv(Gam, inv, norm)  # Eq. (4.29): n / tr(Gamma^-1)
-            if not (t > 0.0):
-                status[I] = _rows.ROW_SINGULAR_GAMMA
-            s = t / dim
-            for p in range(dim):
-                K[p] = N[p]  # Eq. (4.30)
-        elif scheme == MSPH:
-            if _definite(Gs, GAMMA_STAR_RTOL, Gam):  # Eq. (4.45), first case: Gamma* usable
-                s = _trace_inv(Gs, inv, norm) / dim
-            else:  # Eq. (4.45), second case (our reading): normalise with Gamma, keep N~
-                fallback[I] = 1
-                t = _trace_inv(Gam, inv, norm)
-                if not (t > 0.0):
-                    status[I] = _rows.ROW_SINGULAR_GAMMA
-                s = t / dim
-            if fallback[I] == 0 or keep_nt:
-                for p in range(dim):
-                    K[p] = Nt[p]  # Eq. (4.42)
-        scale_out[I] = s
-        diag = 0.0
-        mi = m[I]
-        for k in range(n):
-            J = indices[a + k]
-            mj = m[J]
-            if mean == MEAN_SUM:
-                mob = mi + mj  # Eq. (4.16)
-            else:
-                mob = 4.0 * mi * mj / (mi + mj) if mi + mj > 0.0 else 0.0  # 2x Eq. (4.64)
-            dg = 0.0
-            kg = 0.0
-            for p in range(dim):
-                dg += dx[k, p] * g[k, p]
-                kg += K[p] * gs[k, p]
-            tij = s * mob * V[J] * (dg / (r[k] * r[k]) - kg)  # Eqs. (4.14), (4.29), (4.44), (4.88)
-            T[k] = tij
-            diag += tij
-        # rows of A = -<div(m grad u)>: A_II = sum_J T_IJ, A_IJ = -T_IJ
-        for k in range(pos):
-            out_vals[o + k] = -T[k]
-        out_vals[o + pos] = diag
-        for k in range(pos, n):
-            out_vals[o + k + 1] = -T[k]
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def write_columns(I, a, n, o, indices, gidx, out_cols):
+    """Columns of row I (neighbours are sorted by global index; the diagonal goes in place).
+    Returns the position of the diagonal in the row."""
+    gI = gidx[I]
+    pos = 0
+    while pos < n and gidx[indices[a + pos]] < gI:
+        pos += 1
+    for k in range(pos):
+        out_cols[o + k] = gidx[indices[a + k]]
+    out_cols[o + pos] = gI
+    for k in range(pos, n):
+        out_cols[o + k + 1] = gidx[indices[a + k]]
+    return pos
 
 
 @numba.njit(cache=True, error_model="numpy")
 def assemble_rows_fused(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, gdef, scheme, mean,
                         row_kind, normal, keep_nt, norm, out_indptr, out_cols, out_vals, status,
                         fallback, scale_out):
-    """Same rows as :func:`assemble_rows`, with the moments summed in one pass and the corrected
-    gradients never formed: ``K . g*_J = (C^T K) . g_J`` and ``n . C g_J = (C^T n) . g_J``."""
+    """Rows of all owned particles (diagonal included, columns sorted by global index).
+
+    The moments are summed in one pass and the corrected gradients are never formed:
+    ``K . g*_J = (C^T K) . g_J`` and ``n . C g_J = (C^T n) . g_J``.
+    ``status[I]``: 0 ok, 1 isolated, 2 singular correction matrix, 3 singular Gamma, 4 zero row;
+    ``fallback[I]``: 1 where Eq. (4.45) fell back from Gamma* to Gamma; ``scale_out[I]``: the row's
+    normalisation factor."""
     dim = x.shape[1]
     maxdeg = 0
     for I in range(n_owned):
@@ -241,15 +128,7 @@ def assemble_rows_fused(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma, 
         a = indptr[I]
         n = indptr[I + 1] - a
         o = out_indptr[I]
-        gI = gidx[I]
-        pos = 0
-        while pos < n and gidx[indices[a + pos]] < gI:
-            pos += 1
-        for k in range(pos):
-            out_cols[o + k] = gidx[indices[a + k]]
-        out_cols[o + pos] = gI
-        for k in range(pos, n):
-            out_cols[o + k + 1] = gidx[indices[a + k]]
+        pos = write_columns(I, a, n, o, indices, gidx, out_cols)
         status[I] = 0
         fallback[I] = 0
         scale_out[I] = 1.0
@@ -414,15 +293,7 @@ def assemble_rows_radial(n_owned, x, V, h, m, gidx, indptr, indices, kid, sigma,
         a = indptr[I]
         n = indptr[I + 1] - a
         o = out_indptr[I]
-        gI = gidx[I]
-        pos = 0
-        while pos < n and gidx[indices[a + pos]] < gI:
-            pos += 1
-        for k in range(pos):
-            out_cols[o + k] = gidx[indices[a + k]]
-        out_cols[o + pos] = gI
-        for k in range(pos, n):
-            out_cols[o + k + 1] = gidx[indices[a + k]]
+        pos = write_columns(I, a, n, o, indices, gidx, out_cols)
         status[I] = 0
         fallback[I] = 0
         scale_out[I] = 1.0

@@ -6,7 +6,7 @@ import numba
 import numpy as np
 
 from ..kernels import _rows
-from ._isotropic_jit import GAMMA_STAR_RTOL, ROW_DIRICHLET, ROW_NEUMANN, _definite
+from ._isotropic_jit import GAMMA_STAR_RTOL, ROW_DIRICHLET, ROW_NEUMANN, _definite, write_columns
 
 SCHEME_I, SCHEME_II, SCHEME_III, SCHEME_DIV = 0, 1, 2, 3
 MEAN_ARITHMETIC, MEAN_HARMONIC = 0, 1
@@ -203,15 +203,7 @@ def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma,
         a = indptr[I]
         n = indptr[I + 1] - a
         o = out_indptr[I]
-        gI = gidx[I]
-        pos = 0
-        while pos < n and gidx[indices[a + pos]] < gI:
-            pos += 1
-        for k in range(pos):
-            out_cols[o + k] = gidx[indices[a + k]]
-        out_cols[o + pos] = gI
-        for k in range(pos, n):
-            out_cols[o + k + 1] = gidx[indices[a + k]]
+        pos = write_columns(I, a, n, o, indices, gidx, out_cols)
         status[I] = 0
         fallback[I] = 0
         for k in range(n + 1):
