@@ -19,6 +19,16 @@ if ! [ "$major" -ge 13 ] 2>/dev/null; then
   tool="${DEBIAN13_ROOT_TOOL:-$here/../shared/tools/debian13-root}"
   if [ -x "$tool" ]; then
     echo "setup.sh: Debian ${major} host; running inside a Debian 13 root ($tool)" >&2
+    # A bind mount left in the root by an earlier run of a folder that was since deleted and made
+    # again at the same path is stale (the tool only mounts where nothing is mounted): drop it.
+    root="${DEBIAN13_ROOT:-${XDG_CACHE_HOME:-$HOME/.cache}/debian13-root}"
+    if mountpoint -q "$root$here" 2>/dev/null && [ ! -e "$root$here/setup.sh" ]; then
+      umount -l "$root$here" 2>/dev/null || true
+    fi
+    shared="$(dirname "$here")/shared"
+    if [ -d "$shared" ] && mountpoint -q "$root$shared" 2>/dev/null && [ ! -e "$root$shared/tools" ]; then
+      umount -l "$root$shared" 2>/dev/null || true
+    fi
     exec "$tool" -- bash "$here/setup.sh" "$@"
   fi
   echo "setup.sh: this host is Debian ${major}; dolfinx >= 0.9 needs Debian 13 (trixie) or conda-forge" >&2
