@@ -67,7 +67,8 @@ def inv_small(a, out):
 
 @numba.njit(cache=True, error_model="numpy")
 def is_well_conditioned_spd(a, rtol):
-    """Cholesky test of the symmetric part with pivots above ``rtol * trace / d``."""
+    """Cholesky test of the symmetric part with pivots above ``rtol * trace / d`` (d <= 3, no
+    allocation)."""
     d = a.shape[0]
     tr = 0.0
     for i in range(d):
@@ -75,19 +76,23 @@ def is_well_conditioned_spd(a, rtol):
     if not tr > 0.0:
         return False
     tol = rtol * tr / d
-    L = np.zeros((3, 3))
-    for i in range(d):
-        for j in range(i + 1):
-            s = 0.5 * (a[i, j] + a[j, i])
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            if i == j:
-                if s <= tol:
-                    return False
-                L[i, i] = np.sqrt(s)
-            else:
-                L[i, j] = s / L[j, j]
-    return True
+    s00 = a[0, 0]
+    if not s00 > tol:
+        return False
+    if d == 1:
+        return True
+    l00 = np.sqrt(s00)
+    l10 = 0.5 * (a[1, 0] + a[0, 1]) / l00
+    s11 = a[1, 1] - l10 * l10
+    if not s11 > tol:
+        return False
+    if d == 2:
+        return True
+    l11 = np.sqrt(s11)
+    l20 = 0.5 * (a[2, 0] + a[0, 2]) / l00
+    l21 = (0.5 * (a[2, 1] + a[1, 2]) - l20 * l10) / l11
+    s22 = a[2, 2] - l20 * l20 - l21 * l21
+    return s22 > tol
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -18,13 +18,18 @@ def create_aij(comm: Any, n_owned: int, n_global: int, indptr: npt.NDArray[np.in
 
     ``col_sizes = (local, global)`` makes a rectangular matrix (default: square).
     Preallocation comes from the CSR itself (``MatCreateMPIAIJWithArrays``), so no entry is inserted
-    outside the neighbour pattern and nothing is reallocated.
+    outside the neighbour pattern and nothing is reallocated; on one rank the SeqAIJ matrix uses the
+    arrays themselves (``MatCreateSeqAIJWithArrays``; they must not be reused by the caller).
     """
     ii = np.ascontiguousarray(indptr, dtype=PETSc.IntType)
     jj = np.ascontiguousarray(cols, dtype=PETSc.IntType)
     aa = np.ascontiguousarray(vals, dtype=PETSc.ScalarType)
     csize = col_sizes if col_sizes is not None else (n_owned, n_global)
-    A = PETSc.Mat().createAIJ(size=((n_owned, n_global), csize), csr=(ii, jj, aa), comm=comm)
+    if comm.size == 1:
+        # SeqAIJ adopts the arrays (petsc4py keeps them alive with the matrix): no copy
+        A = PETSc.Mat().createAIJWithArrays(size=((n_owned, n_global), csize), csr=(ii, jj, aa), comm=comm)
+    else:
+        A = PETSc.Mat().createAIJ(size=((n_owned, n_global), csize), csr=(ii, jj, aa), comm=comm)
     A.assemble()
     return A
 

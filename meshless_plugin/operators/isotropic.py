@@ -199,7 +199,7 @@ def assemble_isotropic(
     counts = np.diff(neighbours.indptr) + 1
     out_indptr = np.zeros(n + 1, np.int64)
     np.cumsum(counts, out=out_indptr[1:])
-    cols = np.empty(out_indptr[-1], np.int64)
+    cols = np.empty(out_indptr[-1], PETSc.IntType)  # written once, handed to PETSc as they are
     vals = np.empty(out_indptr[-1], np.float64)
     status = np.zeros(n, np.int64)
     fallback = np.zeros(n, np.int64)
