@@ -59,3 +59,19 @@ def test_operator_task_reports_the_laplacian_error():
     assert rec["solver"]["iterations"] == 0 and "l2" in rec["error"]
     # exact in the interior, not at the boundary: the error is small but not zero
     assert 0 < rec["error"]["l2"] < 4.0
+
+
+@pytest.mark.parametrize("scheme,bound", [("m-sph", 2e-2), ("fem-p1", 1e-2), ("tpfa", 2e-2)])
+def test_gmsh_scene_runs_every_method(scheme, bound):
+    """The L-shaped gmsh scene (a non-box domain, with its corner singularity) through the runner."""
+    import copy
+
+    from meshless_plugin.problems import parse_scene, run_scene
+
+    sc = load_scene(scene_dir() / "lshape_singular.toml")
+    raw = copy.deepcopy(sc.raw)
+    raw["domain"]["mesh_size"] = 0.2
+    raw["method"]["scheme"] = scheme
+    rec = run_scene(parse_scene(raw, sc.path))
+    assert rec["solver"]["converged"]
+    assert 0 < rec["error"]["l2_rel"] < bound

@@ -7,7 +7,9 @@ coarsened by powers of two; scenes with cell-wise data such as SPE10 at their ow
   TPFA, MPFA-O, FEM P1, P2 and RT0/DG0;
 * tensor permeability: MMPFA Schemes II and III, TPFA (inconsistent for full tensors), MPFA-O, FEM;
 * no exact solution (SPE10): every method is measured against a TPFA solve on the same cells, at the
-  cell centres, with Eq. (4.81) (the thesis' Fig. 4.13 measure).
+  cell centres, with Eq. (4.81) (the thesis' Fig. 4.13 measure);
+* gmsh domains (the L-shape): M-SPH, Schwaiger and Scheme III on the mesh vertices, TPFA on its
+  cells, FEM P1/P2 on the mesh; levels halve ``[domain] mesh_size``.
 
 ``results.json`` keeps one record per method and resolution (the run JSON keys plus ``label``,
 ``level``); ``report.md`` has the error-against-time table and the cost at which each method reaches
@@ -33,12 +35,15 @@ from .scene import SceneError, load_scene, parse_scene
 
 __all__ = ["run_comparison", "DEFAULT_SCENES", "methods_for"]
 
-#: the embedded default set (shipped in problems/scenes): (4.82), the anisotropic tensor, SPE10 layer 85
-DEFAULT_SCENES = ("dirichlet_4_82", "aniso_2d", "spe10_layer85")
+#: the embedded default set (shipped in problems/scenes): (4.82), the anisotropic tensor, SPE10 layer 85,
+#: and a gmsh L-shaped domain with its corner singularity
+DEFAULT_SCENES = ("dirichlet_4_82", "aniso_2d", "spe10_layer85", "lshape_singular")
 QUICK_SKIP = ("fem-rt",)
 
 
 def methods_for(scene) -> list[str]:
+    if scene.is_gmsh:
+        return ["m-sph", "schwaiger", "mmpfa", "tpfa", "fem-p1", "fem-p2"]
     perm = scene.physics["permeability"]
     tensor = isinstance(perm, list)
     cellwise = is_cellwise(perm)
@@ -65,7 +70,11 @@ def _is_anisotropic_cells(scene) -> bool:
     return a.ndim >= 2 and not np.allclose(a[..., 0], a[..., -1])
 
 
-def _levels(scene, levels: int, quick: bool) -> list[list[int]]:
+def _levels(scene, levels: int, quick: bool) -> list:
+    if scene.is_gmsh:  # mesh sizes, coarse to fine
+        ms = float(scene.domain.get("mesh_size", 0.1))
+        out = [ms * 2 ** (levels - 1 - lev) for lev in range(levels)]
+        return out[:2] if quick else out
     n = [int(k) for k in scene.particles["n"]]
     if is_cellwise(scene.physics["permeability"]):
         return [n]
@@ -130,7 +139,10 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
     refs: dict[tuple, np.ndarray] = {}
     for scene, lev, n, method in jobs:
         raw = copy.deepcopy(scene.raw)
-        raw.setdefault("particles", {})["n"] = n
+        if scene.is_gmsh:
+            raw["domain"]["mesh_size"] = n
+        else:
+            raw.setdefault("particles", {})["n"] = n
         raw.setdefault("method", {})["scheme"] = method
         if method.startswith("fem") or method in ("tpfa", "mpfa-o"):
             raw["solver"] = {}
@@ -149,7 +161,7 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
         uh = rec.pop("_solution", None)
         rec.pop("_points", None)
         cids, cvals = rec.pop("_cell_ids", None), rec.pop("_cell_values", None)
-        if "solution" not in sc.exact and cids is not None:
+        if "solution" not in sc.exact and cids is not None and not scene.is_gmsh:
             n_cells = int(np.prod(n))
             glob = _gather_cells(comm, cids, cvals, n_cells)
             key = (scene.name, lev)

@@ -121,6 +121,8 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
         raise SceneError(f"[method] scheme = {scheme!r} supports task = 'solve' only")
     if scene.particles["layout"] == "perturbed":
         raise SceneError(f"[method] scheme = {scheme!r} needs a grid: use layout 'grid' or 'cells'")
+    if scene.is_gmsh:
+        return _run_on_gmsh_mesh(scene, comm, prefix)
     from ..reference.grids import create_cartesian_grid
 
     t0 = time.perf_counter()
@@ -203,6 +205,76 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
         rec["nnz"] = None
     else:  # pragma: no cover
         raise SceneError(f"[method] scheme = {scheme!r} is not a reference method")
+    if exact is not None:
+        ue = exact.u(points[:, : scene.dim])
+        rel, l2, mx = _rel_l2(comm, weights, values, ue)
+        rec["error"] = {"l2_rel": rel, "l2": l2, "max_abs": mx}
+    rec["times"]["total"] = sum(rec["times"].values())
+    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in rec["times"].items()}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+    rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
+    rec["diagnostics"] = {}
+    rec["_points"] = points
+    rec["_solution"] = values
+    return rec
+
+
+def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> dict[str, Any]:
+    """TPFA (cell-centred on the mesh) or FEM on a gmsh scene's mesh, Dirichlet on every facet tag."""
+    from .exact import expression_function
+    from .runner import exact_solution_of, gmsh_mesh
+
+    scheme = scene.method["scheme"]
+    if scheme not in ("tpfa", "fem-p1", "fem-p2"):
+        raise SceneError(f"[method] scheme = {scheme!r} is not available on gmsh meshes (tpfa, fem-p1, fem-p2)")
+    t0 = time.perf_counter()
+    mesh, _, facet_tags = gmsh_mesh(scene, comm)
+    exact = exact_solution_of(scene) if "solution" in scene.exact else None
+    b = scene.boundary
+    gD = (expression_function(b["dirichlet_value"], "[boundary] dirichlet_value", scene.dim)
+          if "dirichlet_value" in b else exact.u)
+    tags = sorted({int(t) for t in comm.allgather(np.unique(facet_tags.values).tolist()) for t in t})
+    dirichlet = {t: gD for t in tags}
+    src = scene.physics.get("source")
+    src = expression_function(src, "[physics] source", scene.dim) if src is not None else (
+        exact.source if exact is not None else None)
+    rec: dict[str, Any] = {"scene": scene.name, "task": scene.task, "n_ranks": comm.size,
+                           "method": {"scheme": scheme, "mesh": scene.domain["gmsh"],
+                                      "mesh_size": scene.domain.get("mesh_size")}}
+    t1 = time.perf_counter()
+    if scheme == "tpfa":
+        from ..reference.solve import solve_system
+        from ..reference.tpfa import assemble_tpfa, fv_data
+
+        fv = fv_data(mesh, facet_tags=facet_tags)
+        A, bv = assemble_tpfa(mesh, 1.0, dirichlet=dirichlet, source=src, facet_tags=facet_tags)
+        t2 = time.perf_counter()
+        uh, info = solve_system(A, bv, {"ksp_type": "cg", "pc_type": "hypre", "ksp_rtol": 1e-12}, prefix)
+        rec["nnz"] = int(A.getInfo()["nz_used"])
+        rec["n_dofs"] = int(A.getSize()[0])
+        A.destroy()
+        bv.destroy()
+        nown = fv.r1 - fv.r0
+        points = fv.xc[:nown]
+        weights = getattr(fv, "vol", np.ones(nown))[:nown] if hasattr(fv, "vol") else np.ones(nown)
+        values = uh
+        rec["times"] = {"assemble": t2 - t0, "setup": info["setup_time"], "solve": info["solve_time"]}
+        rec["solver"] = {"iterations": int(info["iterations"]), "converged": info["converged_reason"] > 0,
+                         "reason": str(info["converged_reason"])}
+    else:
+        from ..reference.fem import solve_fem
+
+        res = solve_fem(mesh, 1.0, dirichlet=dirichlet, source=src, degree=1 if scheme == "fem-p1" else 2,
+                        facet_tags=facet_tags, petsc_options_prefix=prefix)
+        points, values = res.dof_coordinates, res.dof_values
+        weights = np.ones(len(values))
+        tm = res.timings
+        rec["n_dofs"] = int(res.num_dofs)
+        rec["nnz"] = None
+        rec["times"] = {"assemble": tm.get("forms", 0.0) + tm.get("assemble", 0.0) + (t1 - t0),
+                        "setup": tm.get("setup", 0.0), "solve": tm.get("solve", 0.0)}
+        rec["solver"] = {"iterations": int(res.iterations), "converged": res.converged_reason > 0,
+                         "reason": str(res.converged_reason)}
     if exact is not None:
         ue = exact.u(points[:, : scene.dim])
         rel, l2, mx = _rel_l2(comm, weights, values, ue)

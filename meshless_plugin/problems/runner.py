@@ -41,12 +41,27 @@ def build_cloud(scene: Scene, comm: Any) -> PointCloud:
     """The point cloud of a scene's ``[domain]`` and ``[particles]``."""
     p = scene.particles
     support = get_kernel(scene.method["kernel"]).support
+    if scene.is_gmsh:
+        from ..cloud import create_cloud_from_mesh
+
+        mesh = gmsh_mesh(scene, comm)[0]
+        return create_cloud_from_mesh(mesh, "vertices", smoothing_factor=float(p["smoothing_factor"]),
+                                      kernel_support=support)
     if p["layout"] == "cells":
         return create_cell_cloud(scene.domain["box"], p["n"], smoothing_factor=float(p["smoothing_factor"]),
                                  kernel_support=support, comm=comm)
     return create_box_cloud(scene.domain["box"], p["n"], smoothing_factor=float(p["smoothing_factor"]),
                             perturbation=float(p["perturbation"]), seed=int(p["seed"]),
                             kernel_support=support, comm=comm, rotation=np.deg2rad(float(p["rotation"])))
+
+
+def gmsh_mesh(scene: Scene, comm: Any):
+    """``(mesh, cell_tags, facet_tags)`` of a gmsh scene (meshed with ``[domain] mesh_size``)."""
+    from ..reference.geometry import load_gmsh_mesh
+    from .scene import gmsh_path
+
+    ms = scene.domain.get("mesh_size")
+    return load_gmsh_mesh(gmsh_path(scene), comm, dim=scene.dim, mesh_size=float(ms) if ms else None)
 
 
 def exact_solution_of(scene: Scene) -> ExactSolution | None:
@@ -129,7 +144,8 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
         perm = diag[:, 0].copy()
     exact = exact_solution_of(scene)
     b = scene.boundary
-    dmask = cloud.boundary_mask(b["dirichlet"])[:n] if scene.task == "solve" and b["dirichlet"] else None
+    dsides = "all" if b["dirichlet"] == "all" else b["dirichlet"]
+    dmask = cloud.boundary_mask(dsides)[:n] if scene.task == "solve" and b["dirichlet"] else None
     nmask = cloud.boundary_mask(b["neumann"])[:n] if scene.task == "solve" and b["neumann"] else None
     if dmask is not None and nmask is not None:
         nmask = nmask & ~dmask  # corners shared with a Dirichlet side are Dirichlet

@@ -85,9 +85,12 @@ def _permeability_spec(v: Any) -> bool:
 #: section -> key -> (check, description); ``None`` section key means a top-level key
 SCHEMA: dict[str | None, dict[str, tuple[Any, str]]] = {
     None: {"name": (str, "a text"), "task": (("solve", "operator"), "'solve' or 'operator'")},
-    "domain": {"box": ("box", "[[xmin, xmax], [ymin, ymax](, [zmin, zmax])]")},
+    "domain": {"box": ("box", "[[xmin, xmax], [ymin, ymax](, [zmin, zmax])]"),
+               "gmsh": (str, "a .geo/.msh file (relative to the scene, or a shipped geometry name)"),
+               "mesh_size": ("positive", "a positive number (the lc of the shipped .geo files)"),
+               "dim": (int, "2 or 3")},
     "particles": {
-        "layout": (("grid", "perturbed", "cells"), "'grid', 'perturbed' or 'cells'"),
+        "layout": (("grid", "perturbed", "cells", "vertices"), "'grid', 'perturbed', 'cells' or 'vertices' (gmsh)"),
         "n": ("intlist", "a list of integers >= 2, one per direction"),
         "perturbation": ("fraction", "a number in [0, 0.5)"),
         "seed": (int, "an integer"),
@@ -168,7 +171,13 @@ class Scene:
 
     @property
     def dim(self) -> int:
+        if "gmsh" in self.domain:
+            return int(self.domain.get("dim", 2))
         return len(self.domain["box"])
+
+    @property
+    def is_gmsh(self) -> bool:
+        return "gmsh" in self.domain
 
 
 def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
@@ -195,10 +204,19 @@ def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
             raise SceneError(f"unknown key {key!r}: allowed are {', '.join(allowed)}")
     if "name" not in data:
         raise SceneError("missing key name")
-    if "domain" not in data or "box" not in data["domain"]:
-        raise SceneError("missing key [domain] box")
+    dom = data.get("domain", {})
+    if "box" not in dom and "gmsh" not in dom:
+        raise SceneError("missing key [domain] box (or [domain] gmsh)")
+    if "box" in dom and "gmsh" in dom:
+        raise SceneError("[domain] give either box or gmsh, not both")
+    if "gmsh" in dom:
+        return _parse_gmsh_scene(data, path)
+    if "mesh_size" in dom or "dim" in dom:
+        raise SceneError("[domain] mesh_size and dim go with [domain] gmsh")
     if "particles" not in data or "n" not in data["particles"]:
         raise SceneError("missing key [particles] n")
+    if data["particles"].get("layout") == "vertices":
+        raise SceneError("[particles] layout = 'vertices' needs a [domain] gmsh mesh")
     dim = len(data["domain"]["box"])
     if len(data["particles"]["n"]) != dim:
         raise SceneError(f"[particles] n has {len(data['particles']['n'])} entries but [domain] box "
@@ -251,6 +269,50 @@ def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
                  physics={"permeability": 1.0, **data.get("physics", {})}, exact=exact,
                  boundary=boundary, method=method, solver=solver, output=dict(data.get("output", {})),
                  path=path, raw=data)
+
+
+def _parse_gmsh_scene(data: dict[str, Any], path: str | None) -> Scene:
+    """A scene on a gmsh domain: particles at the mesh vertices, Dirichlet on all its boundary."""
+    dom = dict(data["domain"])
+    dim = int(dom.get("dim", 2))
+    if dim not in (2, 3):
+        raise SceneError(f"[domain] dim = {dim}: expected 2 or 3")
+    particles = {"layout": "vertices", "smoothing_factor": 1.5, "seed": 0, "rotation": 0.0, "perturbation": 0.0,
+                 **data.get("particles", {})}
+    if particles["layout"] != "vertices":
+        raise SceneError("[particles] layout: a gmsh domain puts the particles at the mesh vertices ('vertices')")
+    for k in ("n", "perturbation", "rotation"):
+        if k in data.get("particles", {}):
+            raise SceneError(f"[particles] {k} does not apply to a gmsh domain (the mesh gives the particles)")
+    task = data.get("task", "solve")
+    boundary = {"dirichlet": "all", "neumann": [], **data.get("boundary", {})}
+    if boundary["dirichlet"] != "all" or boundary.get("neumann"):
+        raise SceneError("[boundary] on a gmsh domain only dirichlet = 'all' is supported so far")
+    exact = dict(data.get("exact", {}))
+    if str(exact.get("solution", "")).startswith("series-"):
+        raise SceneError("[exact] the series solutions need a box")
+    if "dirichlet_value" not in boundary and "solution" not in exact:
+        raise SceneError("[boundary] dirichlet_value is missing and there is no [exact] solution to take it from")
+    method = {"scheme": "m-sph", "kernel": "cubic", "gradient": "standard", "gamma_star_fallback": "keep-nt",
+              "normalization": None, "diagonal_mean": "harmonic", "diagonal_part": "consistent",
+              **data.get("method", {})}
+    return Scene(name=data["name"], task=task, domain=dom, particles=particles,
+                 physics={"permeability": 1.0, **data.get("physics", {})}, exact=exact, boundary=boundary,
+                 method=method, solver=dict(data.get("solver", {})), output=dict(data.get("output", {})),
+                 path=path, raw=data)
+
+
+def gmsh_path(scene: Scene) -> Path:
+    """The scene's gmsh file: relative to the scene file, else a shipped geometry."""
+    name = scene.domain["gmsh"]
+    base = Path(scene.path).parent if scene.path else Path.cwd()
+    for cand in (base / name, Path(name)):
+        if cand.is_file():
+            return cand
+    shipped = Path(__file__).resolve().parent.parent / "data" / "geometry" / name
+    if shipped.is_file():
+        return shipped
+    raise SceneError(f"[domain] gmsh = {name!r}: no such file next to the scene or among the shipped geometries")
 
 
 def load_scene(path: str | Path) -> Scene:
