@@ -12,7 +12,8 @@ coarsened by powers of two; scenes with cell-wise data such as SPE10 at their ow
   cells, FEM P1/P2 on the mesh; levels halve ``[domain] mesh_size``.
 
 ``results.json`` keeps one record per method and resolution (the run JSON keys plus ``label``,
-``level``); ``report.md`` has the error-against-time table and the cost at which each method reaches
+``level``; every method is run once untimed at the coarsest level first, so no row pays for JIT
+compilation or cache loading); ``report.md`` has the error-against-time table and the cost at which each method reaches
 1e-2, 1e-3 and 1e-4 (log-log interpolation along its refinement path); the PNGs show error against run
 time, convergence against unknowns, and the field of the finest meshless run.
 """
@@ -150,6 +151,10 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
         if bar:
             bar.set_postfix_str(f"{scene.name} {method} n={n}")
         try:
+            if lev == 0:  # warm-up (JIT, caches, first-touch memory): not timed
+                warm = run_scene(sc, comm)
+                warm.pop("_cloud", None)
+                del warm
             rec = run_scene(sc, comm)
         except (SceneError, NotImplementedError, RuntimeError) as err:
             rec = {"scene": scene.name, "label": method, "failed": str(err), "n_dofs": 0}
