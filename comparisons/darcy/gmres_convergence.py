@@ -31,6 +31,9 @@ from meshless_plugin.problems.permeability import permeability_at_particles
 from meshless_plugin.problems.runner import build_cloud
 
 
+DIRICHLET_DIAGONAL: float | str = "auto"
+
+
 def meshless_system(scene, scheme):
     cloud = build_cloud(scene, MPI.COMM_WORLD)
     n = cloud.n_owned
@@ -38,12 +41,14 @@ def meshless_system(scene, scheme):
     d = cloud.boundary_mask(["ymin", "ymax"])[:n]
     nm = cloud.boundary_mask()[:n] & ~d
     if K.ndim == 3 and scheme != "tpfa":
-        op = assemble_mmpfa(cloud, K, "mmpfa" if scheme == "m-sph" else "mmpfa-scheme-ii", dirichlet=d, neumann=nm)
+        op = assemble_mmpfa(cloud, K, "mmpfa" if scheme == "m-sph" else "mmpfa-scheme-ii", dirichlet=d, neumann=nm,
+                            dirichlet_diagonal=DIRICHLET_DIAGONAL)
     else:
         op = assemble_isotropic(cloud, K if K.ndim == 1 else K[:, 0, 0],
-                                "m-sph-harmonic" if scheme == "m-sph" else scheme, dirichlet=d, neumann=nm)
+                                "m-sph-harmonic" if scheme == "m-sph" else scheme, dirichlet=d, neumann=nm,
+                                dirichlet_diagonal=DIRICHLET_DIAGONAL)
     y = cloud.x[:n, 1]
-    rhs = np.where(d, np.where(y < 0.5, 1.0, 0.0), 0.0)
+    rhs = np.where(d, np.where(y < 0.5, 1.0, 0.0) * op.dirichlet_scale, 0.0)
     return op.A, create_vector(cloud.comm, rhs, cloud.n_global)
 
 
@@ -85,7 +90,11 @@ def main() -> None:
     ap.add_argument("--maxit", type=int, default=3000)
     ap.add_argument("--restart", type=int, nargs="+", default=[30, 200])
     ap.add_argument("--out", default="comparisons/out/darcy")
+    ap.add_argument("--dirichlet-diagonal", default="auto",
+                    help="'auto' (Dirichlet rows scaled to the mean diagonal) or a number (1: identity rows)")
     args = ap.parse_args()
+    global DIRICHLET_DIAGONAL
+    DIRICHLET_DIAGONAL = args.dirichlet_diagonal if args.dirichlet_diagonal == "auto" else float(args.dirichlet_diagonal)
     out = Path(args.out)
     comm = MPI.COMM_WORLD
     base = load_scene(scene_dir() / "spe10_layer85_60x60.toml")

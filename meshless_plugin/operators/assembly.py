@@ -8,7 +8,38 @@ import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-__all__ = ["create_aij", "create_vector", "vector_to_owned"]
+__all__ = ["create_aij", "create_vector", "vector_to_owned", "scale_dirichlet_rows"]
+
+
+def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal) -> float:
+    """Scale the identity rows of Dirichlet particles in place; returns the factor D.
+
+    ``dirichlet_diagonal`` is a number, or ``"auto"``: the mean diagonal of the scheme rows, so that
+    the Dirichlet rows ``D u_I = D g_I`` are of the size of the others (unpreconditioned or ILU
+    Krylov methods then see a well-scaled matrix; the solution does not change if the right-hand
+    side of those rows is multiplied by D too).
+    """
+    kind = np.asarray(row_kind)
+    if isinstance(dirichlet_diagonal, str):
+        if dirichlet_diagonal != "auto":
+            raise ValueError(f"dirichlet_diagonal must be a number or 'auto', got {dirichlet_diagonal!r}")
+        rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+        diag_sum = np.zeros(len(indptr) - 1)
+        # the diagonal of a scheme row is the sum of its off-diagonal magnitudes' negatives; use max
+        np.maximum.at(diag_sum, rows, vals)
+        sch = kind == 0
+        tot = comm.allreduce(float(np.sum(diag_sum[sch])))
+        cnt = comm.allreduce(int(np.sum(sch)))
+        D = tot / cnt if cnt and tot > 0 else 1.0
+    else:
+        D = float(dirichlet_diagonal)
+        if not (np.isfinite(D) and D > 0):
+            raise ValueError(f"dirichlet_diagonal must be positive, got {dirichlet_diagonal!r}")
+    if D != 1.0:
+        dmask = kind == 1
+        rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+        vals[dmask[rows]] *= D
+    return D
 
 
 def create_aij(comm: Any, n_owned: int, n_global: int, indptr: npt.NDArray[np.int64],

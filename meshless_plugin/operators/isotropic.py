@@ -64,7 +64,7 @@ from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..kernels import get_kernel, gradient_id
 from ..kernels._rows import ROW_ISOLATED, ROW_SINGULAR_C, ROW_SINGULAR_GAMMA
 from . import _isotropic_jit as jit
-from .assembly import create_aij
+from .assembly import create_aij, scale_dirichlet_rows
 
 __all__ = ["ISOTROPIC_SCHEMES", "IsotropicOperator", "assemble_isotropic", "check_mobility"]
 
@@ -107,6 +107,8 @@ class IsotropicOperator:
     time_neighbours: float
     time_assemble: float
     fallback_rows: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    #: the diagonal D of the Dirichlet rows (their right-hand side is D times the boundary value)
+    dirichlet_scale: float = 1.0
 
     def destroy(self) -> None:
         if self.A is not None:
@@ -142,6 +144,7 @@ def assemble_isotropic(
     gamma_star_fallback: str = "keep-nt",
     normalization: str | None = None,
     allow_zero_rows: bool = False,
+    dirichlet_diagonal: float | str = 1.0,
 ) -> IsotropicOperator:
     """Assemble a meshless operator for ``-div(m grad u)`` into a distributed PETSc AIJ matrix.
 
@@ -162,6 +165,9 @@ def assemble_isotropic(
         in (4.28), (4.29), (4.44)) or ``"inverse-trace"`` (``n / tr(G)``, exact for ``|x|^2`` whatever
         the anisotropy of G); default: ``"inverse-trace"`` for the M-SPH schemes and
         ``"trace-inverse"`` for the others (see the module notes for the measurements)
+    dirichlet_diagonal : the diagonal D of the Dirichlet rows (``D u_I = D g_I``: multiply their
+        right-hand side by :attr:`IsotropicOperator.dirichlet_scale`), or ``"auto"`` (the mean
+        diagonal of the scheme rows)
     allow_zero_rows : accept scheme rows that are identically zero (a stencil on which linear
         consistency leaves no freedom, e.g. a lattice corner with two neighbours at f < 0.71); by
         default they raise, naming the particle, since they make the matrix singular
@@ -220,6 +226,7 @@ def assemble_isotropic(
     if allow_zero_rows:
         status[status == jit.ROW_ZERO] = 0
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
+    dscale = scale_dirichlet_rows(comm, out_indptr, vals, kind, dirichlet_diagonal)
     A = create_aij(comm, n, cloud.n_global, out_indptr, cols, vals)
     t2 = time.perf_counter()
     fb_rows = np.flatnonzero(fallback)
@@ -227,7 +234,7 @@ def assemble_isotropic(
         A=A, cloud=cloud, neighbours=neighbours, scheme=scheme, kernel=k.name, gradient=gradient,
         row_kind=kind.astype(np.int8), scale=scale,
         n_fallback=int(comm.allreduce(int(fb_rows.size))), nnz=int(comm.allreduce(int(cols.size))),
-        time_neighbours=t1 - t0, time_assemble=t2 - t1, fallback_rows=fb_rows,
+        time_neighbours=t1 - t0, time_assemble=t2 - t1, fallback_rows=fb_rows, dirichlet_scale=dscale,
     )
 
 

@@ -50,7 +50,7 @@ from .._mpi import raise_collectively
 from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..kernels import get_kernel, gradient_id
 from . import _tensor_jit as jit
-from .assembly import create_aij
+from .assembly import create_aij, scale_dirichlet_rows
 from .isotropic import _status_message
 
 __all__ = ["TENSOR_SCHEMES", "TensorOperator", "assemble_mmpfa", "check_tensor_field", "as_tensor_field"]
@@ -74,6 +74,7 @@ class TensorOperator:
     nnz: int
     time_neighbours: float
     time_assemble: float
+    dirichlet_scale: float = 1.0
 
     def transmissibilities(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """Owned rows' meshless transmissibilities ``T_IJ = -A_IJ`` (J != I), Eqs. (4.63), (4.88):
@@ -131,7 +132,8 @@ def check_tensor_field(cloud: PointCloud, K: npt.NDArray[np.float64], name: str 
 def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str = "cubic",
                    gradient: str = "standard", dirichlet: npt.ArrayLike | None = None,
                    neumann: npt.ArrayLike | None = None, diagonal_mean: str = "harmonic",
-                   neighbours: Neighbours | None = None, diagonal_part: str = "consistent") -> TensorOperator:
+                   neighbours: Neighbours | None = None, diagonal_part: str = "consistent",
+                   dirichlet_diagonal: float | str = 1.0) -> TensorOperator:
     """Assemble an MMPFA operator for ``-div(K grad u)`` into a distributed PETSc AIJ matrix.
 
     ``K``: a scalar, a (dim,) or (dim, dim) constant, or (n_local,), (n_local, dim), (n_local, dim, dim)
@@ -174,6 +176,7 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
                              diagonal_part == "consistent", kind, np.ascontiguousarray(cloud.normal), ip, cols, vals, status, fallback,
                              cols, gvals)
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
+    dscale = scale_dirichlet_rows(comm, ip, vals, kind, dirichlet_diagonal)
     A = create_aij(comm, n, cloud.n_global, ip, cols, vals)
     Ko = Kf.copy()
     if sid == jit.SCHEME_III:
@@ -185,7 +188,8 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
     return TensorOperator(A=A, cloud=cloud, neighbours=neighbours, scheme=scheme, kernel=k.name,
                           gradient=gradient, row_kind=kind.astype(np.int8),
                           n_fallback=int(comm.allreduce(int(fallback.sum()))),
-                          nnz=int(A.getInfo()["nz_used"]), time_neighbours=t1 - t0, time_assemble=t2 - t1)
+                          nnz=int(A.getInfo()["nz_used"]), time_neighbours=t1 - t0, time_assemble=t2 - t1,
+                          dirichlet_scale=dscale)
 
 
 def _add_off_diagonal_part(A, cloud, ip, cols, gvals, Ko, kind):

@@ -153,13 +153,13 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
     if scheme in MESHLESS_TENSOR:
         op = assemble_mmpfa(cloud, perm, scheme=scheme, kernel=m_cfg["kernel"], gradient=m_cfg["gradient"],
                             dirichlet=dmask, neumann=nmask, diagonal_mean=m_cfg["diagonal_mean"],
-                            diagonal_part=m_cfg["diagonal_part"])
+                            diagonal_part=m_cfg["diagonal_part"], dirichlet_diagonal="auto")
     else:
         op = assemble_isotropic(cloud, perm, scheme=scheme, kernel=m_cfg["kernel"],
                                 gradient=m_cfg["gradient"], dirichlet=dmask, neumann=nmask,
                                 gamma_star_fallback=m_cfg["gamma_star_fallback"],
                                 normalization=m_cfg["normalization"],
-                                allow_zero_rows=scene.task == "operator")
+                                allow_zero_rows=scene.task == "operator", dirichlet_diagonal="auto")
     result: dict[str, Any] = {
         "scene": scene.name, "task": scene.task,
         "method": {"scheme": op.scheme, "kernel": op.kernel, "gradient": op.gradient,
@@ -203,6 +203,7 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
                 rhs[drows] = _field(scene, "[boundary] dirichlet_value", b["dirichlet_value"], cloud)[:n][drows]
             else:
                 rhs[drows] = (exact.dirichlet or exact.u)(xo[drows])
+            rhs[drows] *= op.dirichlet_scale  # the Dirichlet rows are D u = D g
         nrows = op.row_kind == 2
         if nrows.any():
             if "neumann_value" in b:
