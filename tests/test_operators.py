@@ -127,3 +127,21 @@ def test_neumann_rows_give_the_mixed_solution(comm):
     uh = _solve(op, rhs)
     op.destroy()
     assert np.abs(uh - ue).max() < 1e-8
+
+
+@pytest.mark.parametrize("scheme", ["m-sph", "schwaiger"])
+def test_dirichlet_row_scaling_leaves_the_solution_unchanged(comm, scheme):
+    c = create_box_cloud([[0, 1], [0, 1]], [15, 15], smoothing_factor=1.2, perturbation=0.2, seed=2, comm=comm)
+    x = c.x[: c.n_owned]
+    m = 1.0 + 1e3 * (c.x[:, 0] > 0.5)
+    d = c.boundary_mask()[: c.n_owned]
+    ue = 1 + x[:, 1]
+    sols = []
+    for dd in (1.0, "auto"):
+        op = assemble_isotropic(c, m, scheme, dirichlet=d, dirichlet_diagonal=dd)
+        if dd == "auto":
+            ai, aj, av = op.A.getValuesCSR()
+            assert op.dirichlet_scale > 10.0  # mean diagonal of the scheme rows (mobility up to 1e3)
+        sols.append(_solve(op, np.where(d, ue * op.dirichlet_scale, 0.0)))
+        op.destroy()
+    assert np.abs(sols[0] - sols[1]).max() <= 1e-9 * np.abs(sols[0]).max()
