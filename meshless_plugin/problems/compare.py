@@ -178,8 +178,10 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
                     ok = np.isfinite(glob) & (np.abs(ref) > 0)
                     rel = np.sqrt(np.mean(((glob[ok] - ref[ok]) / ref[ok]) ** 2))
                     mx = float(np.max(np.abs(glob[ok] - ref[ok]) / np.abs(ref[ok])))
+                nrm = float(np.linalg.norm(glob[ok] - ref[ok]) / max(np.linalg.norm(ref[ok]), 1e-300))
                 rec["error"] = {"l2_rel": float(rel) if method != "tpfa" else 0.0,
-                                "max_rel": mx if method != "tpfa" else 0.0, "reference": "tpfa"}
+                                "max_rel": mx if method != "tpfa" else 0.0,
+                                "l2_norm_rel": nrm if method != "tpfa" else 0.0, "reference": "tpfa"}
         rec["label"] = method
         rec["level"] = lev
         rec["scene_file"] = scene.path
@@ -215,16 +217,17 @@ def _write_report(outdir: Path, records: list[dict], nranks: int) -> None:
         ok = [r for r in recs if "failed" not in r and "error" in r]
         plot_error_vs_time(str(outdir / f"{name}_error_vs_time.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
         plot_convergence(str(outdir / f"{name}_convergence.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
-        lines += [f"## {name}", "", "| method | unknowns | l2_rel | max_abs | iterations | assemble | setup | solve | total |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"## {name}", "", "| method | unknowns | l2_rel | max_abs (max_rel vs TPFA) | norm-rel | iterations | assemble | setup | solve | total |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for r in sorted(recs, key=lambda r: (r["label"], r["n_dofs"])):
             if "failed" in r:
-                lines.append(f"| {r['label']} | - | failed: {r['failed'][:80]} | | | | | | |")
+                lines.append(f"| {r['label']} | - | failed: {r['failed'][:80]} | | | | | | | |")
                 continue
             e = r.get("error", {})
             t = r["times"]
             lines.append(f"| {r['label']} | {r['n_dofs']} | {e.get('l2_rel', float('nan')):.3e} | "
-                         f"{e.get('max_abs', e.get('max_rel', float('nan'))):.3e} | {r['solver']['iterations']} | "
+                         f"{e.get('max_abs', e.get('max_rel', float('nan'))):.3e} | "
+                         f"{e.get('l2_norm_rel', float('nan')):.3e} | {r['solver']['iterations']} | "
                          f"{t['assemble']:.3f} | {t['setup']:.3f} | {t['solve']:.3f} | {t['total']:.3f} |")
         lines += ["", "Cost in seconds (total) to reach a relative error (log-log interpolation along the "
                   "refinement path; '-' = not reached):", "",
