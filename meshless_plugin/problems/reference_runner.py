@@ -27,6 +27,22 @@ def reference_grid_shape(scene: Scene) -> list[int]:
     return n if scene.particles["layout"] == "cells" else [k - 1 for k in n]
 
 
+def _finish(rec, comm, scene, exact, points, values, weights) -> dict[str, Any]:
+    """Errors (Eq. (4.81)) against the exact solution, total time, memory; the common record tail."""
+    if exact is not None:
+        ue = exact.u(points[:, : scene.dim])
+        rel, l2, mx = _rel_l2(comm, weights, values, ue)
+        rec["error"] = {"l2_rel": rel, "l2": l2, "max_abs": mx}
+    rec["times"]["total"] = sum(rec["times"].values())
+    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in rec["times"].items()}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+    rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
+    rec["diagnostics"] = {}
+    rec["_points"] = points
+    rec["_solution"] = values
+    return rec
+
+
 def _rel_l2(comm, vol, uh, ue) -> tuple[float, float, float]:
     e = uh - ue
     den = comm.allreduce(float(np.sum(vol)))
@@ -205,18 +221,7 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
         rec["nnz"] = None
     else:  # pragma: no cover
         raise SceneError(f"[method] scheme = {scheme!r} is not a reference method")
-    if exact is not None:
-        ue = exact.u(points[:, : scene.dim])
-        rel, l2, mx = _rel_l2(comm, weights, values, ue)
-        rec["error"] = {"l2_rel": rel, "l2": l2, "max_abs": mx}
-    rec["times"]["total"] = sum(rec["times"].values())
-    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in rec["times"].items()}
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
-    rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
-    rec["diagnostics"] = {}
-    rec["_points"] = points
-    rec["_solution"] = values
-    return rec
+    return _finish(rec, comm, scene, exact, points, values, weights)
 
 
 def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> dict[str, Any]:
@@ -275,15 +280,4 @@ def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> dict[str, Any]:
                         "setup": tm.get("setup", 0.0), "solve": tm.get("solve", 0.0)}
         rec["solver"] = {"iterations": int(res.iterations), "converged": res.converged_reason > 0,
                          "reason": str(res.converged_reason)}
-    if exact is not None:
-        ue = exact.u(points[:, : scene.dim])
-        rel, l2, mx = _rel_l2(comm, weights, values, ue)
-        rec["error"] = {"l2_rel": rel, "l2": l2, "max_abs": mx}
-    rec["times"]["total"] = sum(rec["times"].values())
-    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in rec["times"].items()}
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
-    rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
-    rec["diagnostics"] = {}
-    rec["_points"] = points
-    rec["_solution"] = values
-    return rec
+    return _finish(rec, comm, scene, exact, points, values, weights)
