@@ -8,7 +8,17 @@ import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-__all__ = ["create_aij", "create_vector", "vector_to_owned", "scale_dirichlet_rows"]
+__all__ = ["create_aij", "create_vector", "vector_to_owned", "scale_dirichlet_rows", "row_kinds"]
+
+
+def row_kinds(n_owned: int, dirichlet: npt.ArrayLike | None, neumann: npt.ArrayLike | None) -> npt.NDArray[np.int64]:
+    """Kind of each owned row: 0 scheme, 1 Dirichlet, 2 Neumann (Dirichlet wins where both are set)."""
+    kind = np.zeros(n_owned, np.int64)
+    if neumann is not None:
+        kind[np.asarray(neumann, bool)[:n_owned]] = 2
+    if dirichlet is not None:
+        kind[np.asarray(dirichlet, bool)[:n_owned]] = 1
+    return kind
 
 
 def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal) -> float:

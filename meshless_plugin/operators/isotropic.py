@@ -64,7 +64,7 @@ from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..kernels import get_kernel, gradient_id
 from ..kernels._rows import ROW_ISOLATED, ROW_SINGULAR_C, ROW_SINGULAR_GAMMA
 from . import _isotropic_jit as jit
-from .assembly import create_aij, scale_dirichlet_rows
+from .assembly import create_aij, row_kinds, scale_dirichlet_rows
 
 __all__ = ["ISOTROPIC_SCHEMES", "IsotropicOperator", "assemble_isotropic", "check_mobility"]
 
@@ -197,11 +197,7 @@ def assemble_isotropic(
         neighbours = find_neighbours(cloud, k.support)
     t1 = time.perf_counter()
     n = cloud.n_owned
-    kind = np.zeros(n, np.int64)
-    if neumann is not None:
-        kind[np.asarray(neumann, bool)[:n]] = jit.ROW_NEUMANN
-    if dirichlet is not None:
-        kind[np.asarray(dirichlet, bool)[:n]] = jit.ROW_DIRICHLET
+    kind = row_kinds(n, dirichlet, neumann)
     counts = np.diff(neighbours.indptr) + 1
     out_indptr = np.zeros(n + 1, np.int64)
     np.cumsum(counts, out=out_indptr[1:])

@@ -50,7 +50,7 @@ from .._mpi import raise_collectively
 from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..kernels import get_kernel, gradient_id
 from . import _tensor_jit as jit
-from .assembly import create_aij, scale_dirichlet_rows
+from .assembly import create_aij, row_kinds, scale_dirichlet_rows
 from .isotropic import _status_message
 
 __all__ = ["TENSOR_SCHEMES", "TensorOperator", "assemble_mmpfa", "check_tensor_field", "as_tensor_field"]
@@ -156,11 +156,7 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
         neighbours = find_neighbours(cloud, k.support)
     t1 = time.perf_counter()
     n = cloud.n_owned
-    kind = np.zeros(n, np.int64)
-    if neumann is not None:
-        kind[np.asarray(neumann, bool)[:n]] = 2
-    if dirichlet is not None:
-        kind[np.asarray(dirichlet, bool)[:n]] = 1
+    kind = row_kinds(n, dirichlet, neumann)
     counts = np.diff(neighbours.indptr) + 1
     ip = np.zeros(n + 1, np.int64)
     np.cumsum(counts, out=ip[1:])
