@@ -145,3 +145,79 @@ def test_dirichlet_row_scaling_leaves_the_solution_unchanged(comm, scheme):
         sols.append(_solve(op, np.where(d, ue * op.dirichlet_scale, 0.0)))
         op.destroy()
     assert np.abs(sols[0] - sols[1]).max() <= 1e-9 * np.abs(sols[0]).max()
+
+
+@pytest.mark.parametrize("scheme", ["brookshaw", "brookshaw-corrected", "schwaiger", "m-sph", "m-sph-harmonic"])
+@pytest.mark.parametrize("kernel", ["cubic", "quintic", "wendland-c2"])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_search_fused_into_the_rows_gives_the_rows_of_the_stored_neighbours(comm, scheme, kernel, dim):
+    """Without given neighbours the radial schemes search them inside the row kernel; the matrix
+    must be the one assembled on find_neighbours' lists, with variable h and mixed boundary rows."""
+    from meshless_plugin.cloud import find_neighbours
+    from meshless_plugin.kernels import get_kernel
+
+    n = [17, 13] if dim == 2 else [7, 6, 5]
+    c = create_box_cloud([[0.0, 1.0]] * dim, n, smoothing_factor=1.3, perturbation=0.2, seed=4, comm=comm)
+    c.h[:] *= 1.0 + 0.3 * np.sin(3.0 * c.x[:, 0])  # h is a function of x: owned and ghost copies agree
+    m = np.exp(c.x[:, 0] - c.x[:, -1])
+    tags = c.boundary_tags[: c.n_owned]
+    dirichlet = (tags & 1) != 0  # xmin
+    neumann = (tags != 0) & ~dirichlet
+    fused = assemble_isotropic(c, m, scheme, kernel, dirichlet=dirichlet, neumann=neumann,
+                               allow_zero_rows=True)
+    nb = find_neighbours(c, get_kernel(kernel).support)
+    stored = assemble_isotropic(c, m, scheme, kernel, dirichlet=dirichlet, neumann=neumann,
+                                neighbours=nb, allow_zero_rows=True)
+    (ia, ja, va), (ib, jb, vb) = fused.A.getValuesCSR(), stored.A.getValuesCSR()
+    assert np.array_equal(ia, ib) and np.array_equal(ja, jb)
+    assert np.abs(va - vb).max() <= 1e-13 * np.abs(vb).max()
+    assert np.array_equal(fused.neighbours.indices, nb.indices)  # searched again on demand
+    fused.destroy()
+    stored.destroy()
+
+
+@pytest.mark.parametrize("scheme", ["brookshaw", "brookshaw-corrected", "schwaiger", "m-sph", "m-sph-harmonic"])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_radial_row_kernel_equals_the_general_row_kernel(scheme, dim):
+    """The lean kernel for the radial gradient (2.31) and the kernel for any gradient definition,
+    called directly on the same neighbour lists with gdef = 0, give the same rows."""
+    from meshless_plugin.cloud import find_neighbours
+    from meshless_plugin.kernels import get_kernel
+    from meshless_plugin.operators import _isotropic_jit as jit
+    from meshless_plugin.operators.isotropic import ISOTROPIC_SCHEMES
+
+    from mpi4py import MPI
+
+    n = {1: [40], 2: [15, 12], 3: [6, 6, 5]}[dim]
+    c = create_box_cloud([[0.0, 1.0]] * dim, n, smoothing_factor=1.4, perturbation=0.25, seed=7,
+                         comm=MPI.COMM_SELF)
+    c.h[:] *= 1.0 + 0.2 * np.cos(5.0 * c.x[:, 0])
+    k = get_kernel("cubic")
+    nb = find_neighbours(c, k.support)
+    N = c.n_owned
+    kind = np.zeros(N, np.int64)
+    kind[(c.boundary_tags[:N] & 1) != 0] = 1  # Dirichlet on xmin
+    kind[(c.boundary_tags[:N] & 2) != 0] = 2  # Neumann on xmax
+    m = np.exp(c.x[:, 0])
+    sid, mean, _ = ISOTROPIC_SCHEMES[scheme]
+    ip = np.zeros(N + 1, np.int64)
+    np.cumsum(np.diff(nb.indptr) + 1, out=ip[1:])
+    out = []
+    for general in (False, True):
+        cols, vals = np.empty(ip[-1], PETSc.IntType), np.empty(ip[-1])
+        st, fb, sc = np.zeros(N, np.int64), np.zeros(N, np.int64), np.zeros(N)
+        args = (N, c.x, c.volume, c.h, m, c.global_index, nb.indptr, nb.indices, k.kid, k.sigma(dim))
+        tail = (sid, mean, kind, c.normal, True, jit.NORM_INVERSE_TRACE, ip, cols, vals, st, fb, sc)
+        if general:
+            jit.assemble_rows_fused(*args, 0, *tail)
+        else:  # split form; on one rank the off-diagonal block is empty
+            ip_d, ip_o = np.zeros(N + 1, PETSc.IntType), np.zeros(N + 1, PETSc.IntType)
+            empty_i, empty_v = np.empty(0, PETSc.IntType), np.empty(0)
+            jit.assemble_rows_radial(*args, *tail[:6], ip_d, cols, vals, ip_o, empty_i, empty_v,
+                                     st, fb, sc)
+            assert np.array_equal(ip_d, ip) and not ip_o.any()
+        out.append((cols, vals, st, fb, sc))
+    (ca, va, sa, fa, xa), (cb, vb, sb, fb_, xb) = out
+    assert np.array_equal(ca, cb) and np.array_equal(sa, sb) and np.array_equal(fa, fb_)
+    assert np.abs(va - vb).max() <= 1e-11 * np.abs(vb).max()
+    assert np.allclose(xa, xb, rtol=1e-12)

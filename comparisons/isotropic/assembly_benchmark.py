@@ -3,8 +3,10 @@ r"""Assembly throughput of the M-SPH operator (4.44)-(4.46) against dolfinx's P1
 For each size N (default 1e5 and 1e6 unknowns, 2D), in the same run:
 
 * **M-SPH**: ``create_box_cloud`` lattice of ``n x n ~ N`` particles, f = 1.2, cubic spline; timed:
-  neighbour search, row assembly (numba), PETSc matrix creation (``MatCreateMPIAIJWithArrays`` +
-  ``assemble``). The cloud itself (like the mesh) is not timed.
+  ``assemble_isotropic(cloud, 1.0, "m-sph")`` as a user calls it, i.e. the neighbour search fused into
+  the numba row kernel plus the PETSc matrix creation (``MatCreateSeqAIJWithArrays`` /
+  ``MatCreateMPIAIJWithArrays`` + ``assemble``). The cloud itself (like the mesh) is not timed. For the
+  breakdown, the two-stage path (``find_neighbours``, then the rows on the stored lists) is timed too.
 * **dolfinx P1**: ``create_unit_square`` with ``(nx+1)^2 ~ N`` vertices, the form
   ``inner(grad u, grad v) dx`` compiled before timing (JIT excluded); timed: ``create_matrix``
   (sparsity) + ``assemble_matrix`` + ``A.assemble()``.
@@ -96,20 +98,30 @@ def bench_sph(comm, N: int, f: float, repeat: int, scheme: str = "m-sph") -> dic
         rss0 = _reset_peak()
         tracemalloc.start()
         t0 = time.perf_counter()
-        nb = find_neighbours(cloud, k.support)
-        t1 = time.perf_counter()
-        op = assemble_isotropic(cloud, 1.0, scheme=scheme, kernel="cubic", neighbours=nb)
+        # the library's default path: the neighbour search is fused into the row kernel
+        op = assemble_isotropic(cloud, 1.0, scheme=scheme, kernel="cubic")
         t2 = time.perf_counter()
         _, py_peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         rss1 = _peak_bytes()
-        # PETSc creation alone: rebuild the same matrix from its CSR
+        # PETSc creation from merged CSR arrays (MatCreateMPIAIJWithArrays, which copies), for
+        # comparison with the split arrays the library hands over (op.time_petsc)
         ai, aj, av = op.A.getValuesCSR()
         comm.Barrier()
         t3 = time.perf_counter()
         B = create_aij(comm, cloud.n_owned, cloud.n_global, ai, aj, av)
         t4 = time.perf_counter()
         B.destroy()
+        del ai, aj, av
+        # for the breakdown: the two-stage path (stored neighbour lists, then the rows)
+        _reset_peak()
+        comm.Barrier()
+        t0b = time.perf_counter()
+        nb = find_neighbours(cloud, k.support)
+        t1b = time.perf_counter()
+        op2 = assemble_isotropic(cloud, 1.0, scheme=scheme, kernel="cubic", neighbours=nb)
+        t2b = time.perf_counter()
+        op2.destroy()
         # reference: scipy's KD-tree pair query on the same points (find_neighbours(method="kdtree") makes
         # these calls; the default method="cells" does not)
         t5 = time.perf_counter()
@@ -127,16 +139,17 @@ def bench_sph(comm, N: int, f: float, repeat: int, scheme: str = "m-sph") -> dic
         mat_bytes = _csr_bytes(cloud.n_owned, int(op.A.getInfo(PETSc.Mat.InfoType.LOCAL)["nz_used"]))
         rec = {
             "n_global": cloud.n_global, "nnz": op.nnz,
-            "t_neighbours": _maxt(comm, t1 - t0),
-            "t_assemble_incl_petsc": _maxt(comm, t2 - t1),
-            "t_petsc_create": _maxt(comm, t4 - t3),
             "t_total": _maxt(comm, t2 - t0),
+            "t_petsc_create": _maxt(comm, op.time_petsc),
+            "t_petsc_create_from_merged_csr": _maxt(comm, t4 - t3),
+            "two_stage": {"t_neighbours": _maxt(comm, t1b - t0b), "t_assemble_incl_petsc": _maxt(comm, t2b - t1b),
+                          "t_total": _maxt(comm, t2b - t0b)},
             "rss_growth_bytes": comm.allreduce(rss1 - rss0),
             "tracemalloc_peak_bytes": comm.allreduce(py_peak),
             "petsc_mat_bytes": comm.allreduce(mat_bytes),
             "neighbour_pairs": comm.allreduce(nb.n_pairs),
         }
-        rec["t_rows"] = max(rec["t_assemble_incl_petsc"] - rec["t_petsc_create"], 0.0)
+        rec["t_search_and_rows"] = max(rec["t_total"] - rec["t_petsc_create"], 0.0)
         rec["t_kdtree_query"] = _maxt(comm, t6 - t5)
         rec["t_brookshaw_assemble_incl_petsc"] = _maxt(comm, t8 - t7)
         op.destroy()
@@ -206,11 +219,14 @@ def main(argv=None) -> int:
         if comm.rank == 0:
             ns, nf = s["n_global"], fe["n_global"]
             print(f"N = {N:>8d} ranks {comm.size}: SPH {ns} unknowns, nnz/row {s['nnz'] / ns:.1f}: "
-                  f"total {s['t_total']:.3f} s = neighbours {s['t_neighbours']:.3f} + rows "
-                  f"{s['t_rows']:.3f} + PETSc create {s['t_petsc_create']:.3f}")
-            print(f"{'':>22s}for reference: scipy cKDTree build + pair query {s['t_kdtree_query']:.3f} s; "
-                  f"Brookshaw rows + create on the same neighbours "
-                  f"{s['t_brookshaw_assemble_incl_petsc']:.3f} s")
+                  f"total {s['t_total']:.3f} s = neighbour search fused into the rows "
+                  f"{s['t_search_and_rows']:.3f} + PETSc create {s['t_petsc_create']:.3f}")
+            ts = s["two_stage"]
+            print(f"{'':>22s}for reference: two-stage path (stored neighbour lists) {ts['t_total']:.3f} s = "
+                  f"find_neighbours {ts['t_neighbours']:.3f} + rows and create {ts['t_assemble_incl_petsc']:.3f}; "
+                  f"scipy cKDTree build + pair query {s['t_kdtree_query']:.3f} s; Brookshaw rows + create "
+                  f"on stored neighbours {s['t_brookshaw_assemble_incl_petsc']:.3f} s; PETSc create from "
+                  f"merged CSR {s['t_petsc_create_from_merged_csr']:.3f} s")
             print(f"{'':>22s}FEM {nf} unknowns, nnz/row {fe['nnz'] / nf:.1f}: "
                   f"total {fe['t_total']:.3f} s = create_matrix {fe['t_create_matrix']:.3f} + "
                   f"assemble {fe['t_assemble']:.3f}")

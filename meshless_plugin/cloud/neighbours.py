@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from .._mpi import raise_collectively
 from .pointcloud import PointCloud
 
-__all__ = ["Neighbours", "find_neighbours"]
+__all__ = ["Neighbours", "find_neighbours", "neighbour_error", "build_cells", "gather_row", "row_search_workspace"]
 
 
 @dataclass(frozen=True)
@@ -95,8 +95,11 @@ def _csr_filter(n_owned, ii, jj, dd, h, gidx, support, dup_tol):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _cell_list_csr(n_owned, x, h, gidx, support, dup_tol):
-    """Neighbour CSR of the owned points by a uniform cell list of size support * max(h)."""
+def build_cells(x, h, support):
+    """A uniform cell list of all local points with cells of size ``support * max(h)``.
+
+    Returns ``(lo, nc, cs, start, pts, max_occupancy)``: the points of cell ``c`` (row-major over
+    the ``nc`` cells per axis, the first axis slowest) are ``pts[start[c]:start[c + 1]]``."""
     n, dim = x.shape
     hmax = 0.0
     for i in range(n):
@@ -124,80 +127,123 @@ def _cell_list_csr(n_owned, x, h, gidx, support, dup_tol):
     start = np.zeros(ncell + 1, np.int64)
     for i in range(n):
         start[cid[i] + 1] += 1
+    maxocc = 0
     for c in range(ncell):
+        maxocc = max(maxocc, start[c + 1])
         start[c + 1] += start[c]
     fill = start[:-1].copy()
     pts = np.empty(n, np.int64)
     for i in range(n):
         pts[fill[cid[i]]] = i
         fill[cid[i]] += 1
-    counts = np.zeros(n_owned + 1, np.int64)
+    return lo, nc, cs, start, pts, maxocc
+
+
+@numba.njit(cache=True, error_model="numpy")
+def row_search_workspace(dim, maxocc):
+    """Scratch of :func:`gather_row` for a cell list with ``maxocc`` points per cell at most:
+    ``(buf, d2buf, key)``."""
+    cap = 3 ** dim * maxocc + 1
+    return np.empty(cap, np.int64), np.empty(cap), np.empty(cap, np.int64)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def gather_row(i, x, h, gidx, support, dup_tol, lo, nc, cs, start, pts, ws):
+    """Neighbours of point ``i`` from the cell list: their local indices in ``ws[0][:count]``
+    (sorted by global index) and squared distances in ``ws[1]``; returns
+    ``(count, j_duplicate or -1)``. ``ws`` comes from :func:`row_search_workspace`.
+
+    ``J`` is kept when ``dup_tol h_IJ < |r_J - r_I| < support h_IJ`` with ``h_IJ`` of Eq. (2.39)."""
+    buf, d2buf, key = ws
+    dim = x.shape[1]
+    hi = h[i]
+    xi0 = x[i, 0]
+    xi1 = x[i, 1] if dim > 1 else 0.0
+    xi2 = x[i, 2] if dim > 2 else 0.0
+    ci0 = min(nc[0] - 1, int((xi0 - lo[0]) / cs))
+    ci1 = min(nc[1] - 1, int((xi1 - lo[1]) / cs)) if dim > 1 else 0
+    ci2 = min(nc[2] - 1, int((xi2 - lo[2]) / cs)) if dim > 2 else 0
+    n = 0
+    dup = -1
+    for s_ in range(3 ** dim):
+        k0 = ci0 + s_ // (3 ** (dim - 1)) - 1  # first axis slowest
+        if k0 < 0 or k0 >= nc[0]:
+            continue
+        cc = k0
+        if dim > 1:
+            k1 = ci1 + (s_ // (3 ** (dim - 2))) % 3 - 1
+            if k1 < 0 or k1 >= nc[1]:
+                continue
+            cc = cc * nc[1] + k1
+        if dim > 2:
+            k2 = ci2 + s_ % 3 - 1
+            if k2 < 0 or k2 >= nc[2]:
+                continue
+            cc = cc * nc[2] + k2
+        for q in range(start[cc], start[cc + 1]):
+            j = pts[q]
+            d0 = x[j, 0] - xi0
+            d1 = x[j, 1] - xi1 if dim > 1 else 0.0
+            d2 = x[j, 2] - xi2 if dim > 2 else 0.0
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            hij = 0.5 * (hi + h[j])
+            rdup = dup_tol * hij
+            if r2 <= rdup * rdup:  # i itself, or a point on top of it
+                if j != i and dup < 0:
+                    dup = j
+                continue
+            rmax = support * hij
+            buf[n] = j
+            d2buf[n] = r2
+            n += r2 < rmax * rmax  # branch-free append
+    # insertion sort by global index (rows are short)
+    for p in range(n):
+        key[p] = gidx[buf[p]]
+    for p in range(1, n):
+        v = buf[p]
+        dv = d2buf[p]
+        gv = key[p]
+        q = p - 1
+        while q >= 0 and key[q] > gv:
+            buf[q + 1] = buf[q]
+            d2buf[q + 1] = d2buf[q]
+            key[q + 1] = key[q]
+            q -= 1
+        buf[q + 1] = v
+        d2buf[q + 1] = dv
+        key[q + 1] = gv
+    return n, dup
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _cell_list_csr(n_owned, x, h, gidx, support, dup_tol):
+    """Neighbour CSR of the owned points by a uniform cell list of size support * max(h), in one
+    sweep (the output grows geometrically; it is not counted first)."""
+    dim = x.shape[1]
+    lo, nc, cs, start, pts, maxocc = build_cells(x, h, support)
+    ws = row_search_workspace(dim, maxocc)
+    buf = ws[0]
+    indptr = np.zeros(n_owned + 1, np.int64)
+    cap = min(n_owned, 1024) * (3 ** dim * maxocc) + 16  # then extrapolated from the rows done
+    indices = np.empty(cap, np.int64)
     dup_i = -1
     dup_j = -1
-    ijk = np.empty(dim, np.int64)
-    off = np.empty(dim, np.int64)
-    nstencil = 3 ** dim
-    for sweep in range(2):
-        if sweep == 1:
-            for i in range(n_owned):
-                counts[i + 1] += counts[i]
-            indices = np.empty(counts[n_owned], np.int64)
-            pos = counts[:-1].copy()
-        else:
-            indices = np.empty(0, np.int64)
-            pos = np.empty(0, np.int64)
-        for i in range(n_owned):
-            c = cid[i]
-            for a in range(dim - 1, -1, -1):
-                ijk[a] = c % nc[a]
-                c //= nc[a]
-            for s_ in range(nstencil):
-                t = s_
-                ok = True
-                cc = 0
-                for a in range(dim):
-                    off[a] = t % 3 - 1
-                    t //= 3
-                for a in range(dim):
-                    k = ijk[a] + off[a]
-                    if k < 0 or k >= nc[a]:
-                        ok = False
-                    cc = cc * nc[a] + k
-                if not ok:
-                    continue
-                for q in range(start[cc], start[cc + 1]):
-                    j = pts[q]
-                    if j == i:
-                        continue
-                    d2 = 0.0
-                    for a in range(dim):
-                        dd = x[j, a] - x[i, a]
-                        d2 += dd * dd
-                    hij = 0.5 * (h[i] + h[j])
-                    r = np.sqrt(d2)
-                    if r <= dup_tol * hij:
-                        if dup_i < 0:
-                            dup_i = i
-                            dup_j = j
-                        continue
-                    if r < support * hij:
-                        if sweep == 0:
-                            counts[i + 1] += 1
-                        else:
-                            indices[pos[i]] = j
-                            pos[i] += 1
-    indptr = counts
+    o = 0
     for i in range(n_owned):
-        a_, b_ = indptr[i], indptr[i + 1]
-        for p in range(a_ + 1, b_):
-            v = indices[p]
-            gv = gidx[v]
-            q = p - 1
-            while q >= a_ and gidx[indices[q]] > gv:
-                indices[q + 1] = indices[q]
-                q -= 1
-            indices[q + 1] = v
-    return indptr, indices, dup_i, dup_j
+        n, dup = gather_row(i, x, h, gidx, support, dup_tol, lo, nc, cs, start, pts, ws)
+        if dup >= 0 and dup_i < 0:
+            dup_i = i
+            dup_j = dup
+        if o + n > cap:
+            cap = max(cap + cap // 2, int(1.25 * o / max(i, 1) * n_owned) + n + 64)
+            grown = np.empty(cap, np.int64)
+            grown[:o] = indices[:o]
+            indices = grown
+        for k in range(n):
+            indices[o + k] = buf[k]
+        o += n
+        indptr[i + 1] = o
+    return indptr, indices[:o], dup_i, dup_j  # untouched capacity is never paged in
 
 
 def find_neighbours(cloud: PointCloud, kernel_support: float, min_neighbours: int = 1,
@@ -243,13 +289,22 @@ def find_neighbours(cloud: PointCloud, kernel_support: float, min_neighbours: in
 
 
 def _checked(cloud, indptr, indices, dup_i, dup_j, kernel_support, min_neighbours) -> Neighbours:
+    msg = neighbour_error(cloud, dup_i, dup_j, np.diff(indptr), kernel_support, min_neighbours)
+    raise_collectively(cloud.comm, msg)
+    return Neighbours(indptr=indptr, indices=indices, kernel_support=float(kernel_support))
+
+
+def neighbour_error(cloud: PointCloud, dup_i: int, dup_j: int, counts: npt.NDArray[np.integer],
+                    kernel_support: float, min_neighbours: int = 1) -> str | None:
+    """The message for coincident points (local ``dup_i``, ``dup_j``; -1 if none) or for owned
+    particles with fewer than ``min_neighbours`` neighbours, or None (this rank only: raise it with
+    :func:`~meshless_plugin._mpi.raise_collectively`)."""
     msg = None
     if dup_i >= 0:
         gi, gj = int(cloud.global_index[dup_i]), int(cloud.global_index[dup_j])
         msg = (f"duplicate points: particles {min(gi, gj)} and {max(gi, gj)} coincide at "
                f"{cloud.x[dup_i].tolist()}; remove one of them")
     else:
-        counts = np.diff(indptr)
         few = np.flatnonzero(counts < min_neighbours)
         if few.size:
             I = int(few[0])
@@ -257,5 +312,4 @@ def _checked(cloud, indptr, indices, dup_i, dup_j, kernel_support, min_neighbour
                    f"{int(counts[I])} neighbour(s) inside its support (h = {cloud.h[I]:.4g}, "
                    f"support = {kernel_support:g} h), needs at least {min_neighbours}; "
                    f"{few.size} particle(s) are affected: increase smoothing_factor")
-    raise_collectively(cloud.comm, msg)
-    return Neighbours(indptr=indptr, indices=indices, kernel_support=float(kernel_support))
+    return msg

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Kernel", "get_kernel", "KERNELS", "kernel_w", "kernel_dw"]
+__all__ = ["Kernel", "get_kernel", "KERNELS", "kernel_w", "kernel_dw", "kernel_dw_over_z"]
 
 CUBIC, QUINTIC, WENDLAND_C2 = 0, 1, 2
 
@@ -92,6 +92,25 @@ def kernel_dw(kid: int, dim: int, z: float) -> float:
         return -1.5 * q * q * (1.5 * z + 1.0) + 1.5 * q * q * q
     # d/dz [q^4 (2z + 1)] = -2 q^3 (2z + 1) + 2 q^4 = -5 z q^3
     return -5.0 * z * q * q * q
+
+
+@numba.njit(cache=True, inline="always")
+def kernel_dw_over_z(kid: int, dim: int, z: float) -> float:
+    """``(dw/dz) / z`` for ``z > 0``, without the division where the shape allows it (the radial
+    factor ``-W'(r)/r`` of the standard gradient (2.31))."""
+    if kid == CUBIC:
+        if z < 1.0:
+            return -3.0 + 2.25 * z
+        if z < 2.0:
+            t = 2.0 - z
+            return -0.75 * t * t / z
+        return 0.0
+    if kid == WENDLAND_C2 and dim > 1:
+        if z >= 2.0:
+            return 0.0
+        q = 1.0 - 0.5 * z
+        return -5.0 * q * q * q
+    return kernel_dw(kid, dim, z) / z
 
 
 @numba.njit(cache=True, parallel=False)

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-__all__ = ["create_aij", "create_vector", "vector_to_owned", "scale_dirichlet_rows", "row_kinds"]
+__all__ = ["create_aij", "create_aij_split", "create_vector", "vector_to_owned", "scale_dirichlet_rows",
+           "row_kinds", "SplitCSR"]
 
 
 def row_kinds(n_owned: int, dirichlet: npt.ArrayLike | None, neumann: npt.ArrayLike | None) -> npt.NDArray[np.int64]:
@@ -21,7 +23,29 @@ def row_kinds(n_owned: int, dirichlet: npt.ArrayLike | None, neumann: npt.ArrayL
     return kind
 
 
-def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal) -> float:
+@numba.njit(cache=True)
+def _row_diagonals(indptr, cols, vals, col_offset):
+    """The diagonal entry of every CSR row (0 where a row has none)."""
+    n = indptr.size - 1
+    d = np.zeros(n)
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            if cols[k] == i + col_offset:
+                d[i] = vals[k]
+                break
+    return d
+
+
+@numba.njit(cache=True)
+def _scale_rows(indptr, vals, mask, D):
+    for i in range(indptr.size - 1):
+        if mask[i]:
+            for k in range(indptr[i], indptr[i + 1]):
+                vals[k] *= D
+
+
+def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal, cols=None,
+                         col_offset: int = 0) -> float:
     """Scale the identity rows of Dirichlet particles in place; returns the factor D.
 
     ``dirichlet_diagonal`` is a number, or ``"auto"``: the mean diagonal of the scheme rows, so that
@@ -33,10 +57,12 @@ def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal) 
     if isinstance(dirichlet_diagonal, str):
         if dirichlet_diagonal != "auto":
             raise ValueError(f"dirichlet_diagonal must be a number or 'auto', got {dirichlet_diagonal!r}")
-        rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-        diag_sum = np.zeros(len(indptr) - 1)
-        # the diagonal of a scheme row is the sum of its off-diagonal magnitudes' negatives; use max
-        np.maximum.at(diag_sum, rows, vals)
+        if cols is not None:  # the diagonal itself (columns ``col_offset + row``)
+            diag_sum = _row_diagonals(np.asarray(indptr), np.asarray(cols), vals, int(col_offset))
+        else:  # without the columns: the largest entry of each row
+            rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+            diag_sum = np.zeros(len(indptr) - 1)
+            np.maximum.at(diag_sum, rows, vals)
         sch = kind == 0
         tot = comm.allreduce(float(np.sum(diag_sum[sch])))
         cnt = comm.allreduce(int(np.sum(sch)))
@@ -46,9 +72,7 @@ def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal) 
         if not (np.isfinite(D) and D > 0):
             raise ValueError(f"dirichlet_diagonal must be positive, got {dirichlet_diagonal!r}")
     if D != 1.0:
-        dmask = kind == 1
-        rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-        vals[dmask[rows]] *= D
+        _scale_rows(np.asarray(indptr), vals, kind == 1, D)
     return D
 
 
@@ -71,6 +95,41 @@ def create_aij(comm: Any, n_owned: int, n_global: int, indptr: npt.NDArray[np.in
         A = PETSc.Mat().createAIJWithArrays(size=((n_owned, n_global), csize), csr=(ii, jj, aa), comm=comm)
     else:
         A = PETSc.Mat().createAIJ(size=((n_owned, n_global), csize), csr=(ii, jj, aa), comm=comm)
+    A.assemble()
+    return A
+
+
+class SplitCSR:
+    """Owned rows split as PETSc's MPIAIJ stores them: the diagonal block (columns of owned
+    unknowns, local numbering) and the off-diagonal block (columns of other ranks' unknowns,
+    global numbering), each row sorted. Arrays in ``PETSc.IntType`` / ``ScalarType``; on one rank
+    the off-diagonal block is empty."""
+
+    __slots__ = ("indptr_d", "cols_d", "vals_d", "indptr_o", "cols_o", "vals_o")
+
+    def __init__(self, indptr_d, cols_d, vals_d, indptr_o, cols_o, vals_o):
+        self.indptr_d, self.cols_d, self.vals_d = indptr_d, cols_d, vals_d
+        self.indptr_o, self.cols_o, self.vals_o = indptr_o, cols_o, vals_o
+
+    @property
+    def nnz(self) -> int:
+        return int(self.cols_d.size + self.cols_o.size)
+
+
+def create_aij_split(comm: Any, n_owned: int, n_global: int, csr: SplitCSR) -> PETSc.Mat:
+    """Distributed AIJ matrix that adopts split CSR arrays without copying them
+    (``MatCreateSeqAIJWithArrays`` on one rank, ``MatCreateMPIAIJWithSplitArrays`` on several; the
+    arrays must not be reused by the caller: PETSc compacts the off-diagonal columns in place)."""
+    it, st = PETSc.IntType, PETSc.ScalarType
+    d = tuple(np.ascontiguousarray(a, dtype=t) for a, t in
+              ((csr.indptr_d, it), (csr.cols_d, it), (csr.vals_d, st)))
+    size = ((n_owned, n_global), (n_owned, n_global))
+    if comm.size == 1:
+        A = PETSc.Mat().createAIJWithArrays(size=size, csr=d, comm=comm)
+    else:
+        o = tuple(np.ascontiguousarray(a, dtype=t) for a, t in
+                  ((csr.indptr_o, it), (csr.cols_o, it), (csr.vals_o, st)))
+        A = PETSc.Mat().createAIJWithArrays(size=size, csr=(d, o), comm=comm)
     A.assemble()
     return A
 

@@ -61,10 +61,11 @@ from petsc4py import PETSc
 
 from .._mpi import raise_collectively
 from ..cloud import Neighbours, PointCloud, find_neighbours
+from ..cloud.neighbours import build_cells, neighbour_error
 from ..kernels import get_kernel, gradient_id
 from ..kernels._rows import ROW_ISOLATED, ROW_SINGULAR_C, ROW_SINGULAR_GAMMA
 from . import _isotropic_jit as jit
-from .assembly import create_aij, row_kinds, scale_dirichlet_rows
+from .assembly import SplitCSR, create_aij, create_aij_split, row_kinds, scale_dirichlet_rows
 
 __all__ = ["ISOTROPIC_SCHEMES", "IsotropicOperator", "assemble_isotropic", "check_mobility"]
 
@@ -96,7 +97,7 @@ class IsotropicOperator:
 
     A: PETSc.Mat
     cloud: PointCloud
-    neighbours: Neighbours
+    _neighbours: Neighbours | None
     scheme: str
     kernel: str
     gradient: str
@@ -109,6 +110,16 @@ class IsotropicOperator:
     fallback_rows: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     #: the diagonal D of the Dirichlet rows (their right-hand side is D times the boundary value)
     dirichlet_scale: float = 1.0
+    #: seconds spent creating the PETSc matrix from the rows (included in ``time_assemble``)
+    time_petsc: float = 0.0
+
+    @property
+    def neighbours(self) -> Neighbours:
+        """The neighbour lists of the rows (searched again on first access where the assembly
+        fused the search into the rows and did not keep them)."""
+        if self._neighbours is None:
+            self._neighbours = find_neighbours(self.cloud, get_kernel(self.kernel).support)
+        return self._neighbours
 
     def destroy(self) -> None:
         if self.A is not None:
@@ -193,45 +204,129 @@ def assemble_isotropic(
     m = np.broadcast_to(np.asarray(mobility, dtype=np.float64), (cloud.n_local,)).copy()
     check_mobility(cloud, m)
     t0 = time.perf_counter()
-    if neighbours is None:
-        neighbours = find_neighbours(cloud, k.support)
-    t1 = time.perf_counter()
     n = cloud.n_owned
     kind = row_kinds(n, dirichlet, neumann)
-    counts = np.diff(neighbours.indptr) + 1
-    out_indptr = np.zeros(n + 1, np.int64)
-    np.cumsum(counts, out=out_indptr[1:])
-    cols = np.empty(out_indptr[-1], PETSc.IntType)  # written once, handed to PETSc as they are
-    vals = np.empty(out_indptr[-1], np.float64)
+    norm = jit.NORM_INVERSE_TRACE if normalization == "inverse-trace" else jit.NORM_TRACE_INVERSE
+    keep = gamma_star_fallback == "keep-nt"
+    normal = np.ascontiguousarray(cloud.normal, dtype=np.float64)
     status = np.zeros(n, np.int64)
     fallback = np.zeros(n, np.int64)
     scale = np.zeros(n, np.float64)
-    normal = np.ascontiguousarray(cloud.normal, dtype=np.float64)
-    norm = jit.NORM_INVERSE_TRACE if normalization == "inverse-trace" else jit.NORM_TRACE_INVERSE
-    keep = gamma_star_fallback == "keep-nt"
+    if neighbours is None and gdef == 0 and cloud.n_local:
+        # radial gradient (2.31) without given neighbours: the search is fused into the rows
+        csr = _assemble_radial_cells(cloud, m, k, sid, mean, kind, normal, keep, norm, status,
+                                     fallback, scale)
+        return _finish(cloud, None, k, scheme, gradient, kind, csr, status, fallback, scale,
+                       allow_zero_rows, dirichlet_diagonal, t0, t0)
+    if neighbours is None:
+        neighbours = find_neighbours(cloud, k.support)
+    t1 = time.perf_counter()
+    it = PETSc.IntType
     if gdef == 0:  # radial gradient (2.31): the lean path (identical rows, see assemble_rows_radial)
+        n_ghost_pairs = int(np.count_nonzero(neighbours.indices >= n))
+        n_d = neighbours.n_pairs - n_ghost_pairs + n
+        csr = SplitCSR(np.zeros(n + 1, it), np.empty(n_d, it), np.empty(n_d),
+                       np.zeros(n + 1, it), np.empty(n_ghost_pairs, it), np.empty(n_ghost_pairs))
         jit.assemble_rows_radial(n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index,
                                  neighbours.indptr, neighbours.indices, k.kid, k.sigma(cloud.dim), sid,
-                                 mean, kind, normal, keep, norm, out_indptr, cols, vals, status,
-                                 fallback, scale)
+                                 mean, kind, normal, keep, norm, csr.indptr_d, csr.cols_d, csr.vals_d,
+                                 csr.indptr_o, csr.cols_o, csr.vals_o, status, fallback, scale)
     else:
+        out_indptr = np.zeros(n + 1, np.int64)
+        np.cumsum(np.diff(neighbours.indptr) + 1, out=out_indptr[1:])
+        cols = np.empty(out_indptr[-1], it)  # written once, handed to PETSc as they are
+        vals = np.empty(out_indptr[-1], np.float64)
         jit.assemble_rows_fused(n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index,
                                 neighbours.indptr, neighbours.indices, k.kid, k.sigma(cloud.dim), gdef,
                                 sid, mean, kind, normal, keep, norm, out_indptr, cols, vals, status,
                                 fallback, scale)
+        csr = (out_indptr, cols, vals)
+    return _finish(cloud, neighbours, k, scheme, gradient, kind, csr, status, fallback, scale,
+                   allow_zero_rows, dirichlet_diagonal, t0, t1)
+
+
+def _finish(cloud, neighbours, k, scheme, gradient, kind, csr, status, fallback, scale,
+            allow_zero_rows, dirichlet_diagonal, t0, t1) -> IsotropicOperator:
+    """Row checks (collective), Dirichlet scaling, the PETSc matrix and the operator record;
+    ``csr`` is a :class:`~.assembly.SplitCSR` or merged ``(indptr, global columns, values)``."""
+    comm = cloud.comm
+    n = cloud.n_owned
     if allow_zero_rows:
         status[status == jit.ROW_ZERO] = 0
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
-    dscale = scale_dirichlet_rows(comm, out_indptr, vals, kind, dirichlet_diagonal)
-    A = create_aij(comm, n, cloud.n_global, out_indptr, cols, vals)
+    tc = time.perf_counter()
+    if isinstance(csr, SplitCSR):
+        dscale = scale_dirichlet_rows(comm, csr.indptr_d, csr.vals_d, kind, dirichlet_diagonal,
+                                      cols=csr.cols_d, col_offset=0)
+        A = create_aij_split(comm, n, cloud.n_global, csr)
+        nnz = csr.nnz
+    else:
+        indptr, cols, vals = csr
+        offset = int(cloud.global_index[0]) if n else 0
+        dscale = scale_dirichlet_rows(comm, indptr, vals, kind, dirichlet_diagonal, cols=cols,
+                                      col_offset=offset)
+        A = create_aij(comm, n, cloud.n_global, indptr, cols, vals)
+        nnz = int(cols.size)
     t2 = time.perf_counter()
     fb_rows = np.flatnonzero(fallback)
     return IsotropicOperator(
-        A=A, cloud=cloud, neighbours=neighbours, scheme=scheme, kernel=k.name, gradient=gradient,
+        A=A, cloud=cloud, _neighbours=neighbours, scheme=scheme, kernel=k.name, gradient=gradient,
         row_kind=kind.astype(np.int8), scale=scale,
-        n_fallback=int(comm.allreduce(int(fb_rows.size))), nnz=int(comm.allreduce(int(cols.size))),
+        n_fallback=int(comm.allreduce(int(fb_rows.size))), nnz=int(comm.allreduce(nnz)),
         time_neighbours=t1 - t0, time_assemble=t2 - t1, fallback_rows=fb_rows, dirichlet_scale=dscale,
+        time_petsc=t2 - tc,
     )
+
+
+#: ball volume over the volume of the 3^d cell stencil, for a first guess of the matrix size
+_BALL_FRACTION = {1: 2.0 / 3.0, 2: np.pi / 9.0, 3: 4.0 * np.pi / 81.0}
+
+
+def _grown(a, used, cap):
+    return np.concatenate([a[:used], np.empty(cap - used, a.dtype)])
+
+
+def _assemble_radial_cells(cloud, m, k, sid, mean, kind, normal, keep, norm, status, fallback,
+                           scale) -> SplitCSR:
+    """Split CSR rows of the radial schemes with the neighbour search fused in (see
+    :func:`~._isotropic_jit.assemble_rows_radial_cells`); checks the cloud (duplicate or isolated
+    particles) collectively. The column and value arrays are allocated from an estimate and grown
+    if it falls short; the unused tail is never written, so it is never paged in."""
+    n = cloud.n_owned
+    support = float(k.support)
+    cells = build_cells(cloud.x, cloud.h, support)
+    occ = np.diff(cells[3])
+    mean_occ = float(np.dot(occ, occ)) / max(cloud.n_local, 1)  # occupancy seen by a point
+    per_row = 3 ** cloud.dim * mean_occ * _BALL_FRACTION[cloud.dim] * 1.3 + 2
+    cap_d = int(n * per_row) + 64
+    cap_o = int((cloud.n_local - n) * per_row) + 64  # each ghost is a column of ~per_row rows
+    it = PETSc.IntType
+    csr = SplitCSR(np.zeros(n + 1, it), np.empty(cap_d, it), np.empty(cap_d),
+                   np.zeros(n + 1, it), np.empty(cap_o, it), np.empty(cap_o))
+    I, od, oo = 0, 0, 0
+    dup_i = dup_j = -1
+    while True:
+        I, od, oo, di, dj = jit.assemble_rows_radial_cells(
+            I, od, oo, n, cloud.x, cloud.volume, cloud.h, m, cloud.global_index, support, 1e-12,
+            k.kid, k.sigma(cloud.dim), sid, mean, kind, normal, keep, norm, cells, csr.indptr_d,
+            csr.cols_d, csr.vals_d, csr.indptr_o, csr.cols_o, csr.vals_o, status, fallback, scale)
+        if dup_i < 0 and di >= 0:
+            dup_i, dup_j = di, dj
+        if I == n:
+            break
+        # the estimate fell short: extrapolate from the rows done
+        row_max = 3 ** cloud.dim * int(cells[5]) + 1
+        if od + row_max > csr.cols_d.size:
+            cap_d = max(cap_d + cap_d // 2, int(1.25 * od / max(I, 1) * n) + row_max + 64)
+            csr.cols_d, csr.vals_d = _grown(csr.cols_d, od, cap_d), _grown(csr.vals_d, od, cap_d)
+        if oo + row_max > csr.cols_o.size:
+            cap_o = max(cap_o + cap_o // 2, int(1.25 * oo / max(I, 1) * n) + row_max + 64)
+            csr.cols_o, csr.vals_o = _grown(csr.cols_o, oo, cap_o), _grown(csr.vals_o, oo, cap_o)
+    counts = np.diff(csr.indptr_d) + np.diff(csr.indptr_o) - 1
+    raise_collectively(cloud.comm, neighbour_error(cloud, dup_i, dup_j, counts, support))
+    csr.cols_d, csr.vals_d = csr.cols_d[:od], csr.vals_d[:od]
+    csr.cols_o, csr.vals_o = csr.cols_o[:oo], csr.vals_o[:oo]
+    return csr
 
 
 def _status_message(cloud: PointCloud, status, scheme: str, kind) -> str | None:

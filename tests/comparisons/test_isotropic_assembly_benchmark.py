@@ -27,4 +27,5 @@ def test_assembly_benchmark_smallest_case(tmp_path):
         assert rec["sph"]["n_global"] == 2500 and rec["fem"]["n_global"] == 2500
         assert rec["throughput_ratio"] > 0
         s = rec["sph"]
-        assert s["t_neighbours"] + s["t_rows"] + s["t_petsc_create"] <= s["t_total"] * 1.5 + 1e-3
+        assert s["t_search_and_rows"] + s["t_petsc_create"] <= s["t_total"] * 1.5 + 1e-3
+        assert s["nnz"] == s["neighbour_pairs"] + 2500  # the fused search found every stored pair
