@@ -182,9 +182,21 @@ def create_cell_cloud(
     kernel_support: float = 2.0,
     comm: Any = None,
     boundary_particles: bool = True,
+    boundary_layer: str = "faces",
 ) -> PointCloud:
     """Particles at the cell centres of a Cartesian grid of ``cells`` cells, plus one particle at
     the centre of every boundary face (section 2.2: particles at cell centres of the grid).
+
+    ``boundary_layer = "mirror"`` replaces the face particles by mirrored ghost cells: the cells of
+    the grid extended by as many layers as the kernel support reaches (``kernel_support * f *
+    max(spacing)``), at their cell centres outside the box and with the full cell volume; only those
+    within the support of some cell centre are kept. Each carries the index of the cell it mirrors
+    across the faces it lies beyond (``fields["cell"]``), that cell's centre (``fields["mirror_x"]``)
+    and the crossed axes as bits (``fields["mirror_flip"]``, bit ``a`` for axis ``a``); ghosts get
+    the side tags of the faces they lie beyond. Their values are not unknowns: the scene runner
+    eliminates them with ``u_G = +-u_M + c`` (antisymmetric about a Dirichlet value, symmetric with
+    the Neumann flux, see :mod:`meshless_plugin.problems.mirror`), so the system has one unknown per
+    cell, as TPFA.
 
     Cell particles come first, numbered as the grid's cells (x slowest: ``i*ny*nz + j*nz + k``), so
     cell-wise data (SPE10, ``.npy`` arrays) and the reference discretizations (TPFA, MPFA-O) index
@@ -199,6 +211,8 @@ def create_cell_cloud(
     msg = None
     if b.ndim != 2 or b.shape[1] != 2 or len(nc) != b.shape[0] or any(k < 1 for k in nc):
         msg = f"cells {cells!r} do not fit the box {box!r} (one count >= 1 per direction)"
+    elif boundary_layer not in ("faces", "mirror"):
+        msg = f"boundary_layer must be 'faces' or 'mirror', got {boundary_layer!r}"
     raise_collectively(comm, msg)
     dim = b.shape[0]
     sp = (b[:, 1] - b[:, 0]) / np.asarray(nc)
@@ -211,7 +225,18 @@ def create_cell_cloud(
     parts_nrm.append(np.zeros((n_cells, dim)))
     parts_cell.append(np.arange(n_cells))
     parts_vol.append(np.full(n_cells, float(np.prod(sp))))
-    if boundary_particles:
+    parts_mx, parts_flip = [parts_x[0].copy()], [np.zeros(n_cells, np.int64)]
+    mirror = boundary_layer == "mirror"
+    if mirror and boundary_particles:
+        gx, gtag, gcell, gmx, gflip = _mirror_ghosts(b, nc, sp, kernel_support * smoothing_factor * float(sp.max()))
+        parts_x.append(gx)
+        parts_tag.append(gtag)
+        parts_nrm.append(np.zeros((len(gx), dim)))
+        parts_cell.append(gcell)
+        parts_vol.append(np.full(len(gx), float(np.prod(sp))))
+        parts_mx.append(gmx)
+        parts_flip.append(gflip)
+    elif boundary_particles:
         for a in range(dim):
             for hi in (0, 1):
                 on = ijk[:, a] == (nc[a] - 1 if hi else 0)
@@ -224,6 +249,8 @@ def create_cell_cloud(
                 parts_nrm.append(nn)
                 parts_cell.append(np.flatnonzero(on))
                 parts_vol.append(np.full(len(xc), 0.5 * float(np.prod(sp))))
+                parts_mx.append(xc)
+                parts_flip.append(np.zeros(len(xc), np.int64))
     X = np.concatenate(parts_x)
     start, stop = ownership_range(len(X), comm)
     sl = slice(start, stop)
@@ -231,7 +258,38 @@ def create_cell_cloud(
     return assemble_cloud(
         comm, X[sl], np.concatenate(parts_vol)[sl], float(sp.max()), smoothing_factor, kernel_support,
         boundary_tags=np.concatenate(parts_tag)[sl], normals=np.concatenate(parts_nrm)[sl],
-        origin={"layout": "cells", "box": b.tolist(), "cells": nc, "n_cells": n_cells, "spacing": sp.tolist()},
+        origin={"layout": "cells", "box": b.tolist(), "cells": nc, "n_cells": n_cells, "spacing": sp.tolist(),
+                "boundary_layer": boundary_layer if boundary_particles else "none"},
         global_offset=start,
-        extra_fields={"cell": np.concatenate(parts_cell)[sl].astype(np.int64), "is_cell": is_cell[sl]},
+        extra_fields={"cell": np.concatenate(parts_cell)[sl].astype(np.int64), "is_cell": is_cell[sl],
+                      "mirror_x": np.concatenate(parts_mx)[sl], "mirror_flip": np.concatenate(parts_flip)[sl]},
     )
+
+
+def _mirror_ghosts(b, nc, sp, radius):
+    """Ghost cells of the grid extended across its faces, within ``radius`` of a cell centre.
+
+    Returns centres, side tags, mirrored cell index (x slowest), mirrored centre, crossed-axis bits.
+    Ghosts are numbered in lexicographic order of their extended index (x slowest).
+    """
+    dim = len(nc)
+    depth = [int(np.floor(radius / sp[a] * (1.0 + 1e-12))) for a in range(dim)]
+    axes = [np.arange(-depth[a], nc[a] + depth[a]) for a in range(dim)]
+    ijk = np.array(np.meshgrid(*axes, indexing="ij")).reshape(dim, -1).T
+    n_arr = np.asarray(nc)
+    below, above = ijk < 0, ijk >= n_arr
+    outside = np.any(below | above, axis=1)
+    excess = np.where(below, -ijk, np.where(above, ijk - n_arr + 1, 0)) * sp
+    keep = outside & (np.linalg.norm(excess, axis=1) <= radius * (1.0 + 1e-12))
+    ijk, below, above = ijk[keep], below[keep], above[keep]
+    mir = np.where(below, -1 - ijk, np.where(above, 2 * n_arr - 1 - ijk, ijk))
+    x = b[:, 0] + (ijk + 0.5) * sp
+    mx = b[:, 0] + (mir + 0.5) * sp
+    tags = np.zeros(len(ijk), np.int64)
+    flip = np.zeros(len(ijk), np.int64)
+    for a in range(dim):
+        tags[below[:, a]] |= side_bit(("xmin", "ymin", "zmin")[a])
+        tags[above[:, a]] |= side_bit(("xmax", "ymax", "zmax")[a])
+        flip[below[:, a] | above[:, a]] |= 1 << a
+    cell = np.ravel_multi_index(tuple(mir.T), nc)
+    return x, tags, cell.astype(np.int64), mx, flip

@@ -93,7 +93,10 @@ class PointCloud:
 
     @property
     def offset(self) -> int:
-        return int(self.global_index[0]) if self.n_owned else int(self.comm.exscan(0) or 0)
+        """First global index of this rank's owned particles (PETSc's ``rstart``). Collective: every
+        rank must ask, since a rank that owns nothing learns its offset from the others."""
+        off = int(self.comm.exscan(self.n_owned) or 0) if self.comm.size > 1 else 0
+        return off
 
     @property
     def owned(self) -> slice:

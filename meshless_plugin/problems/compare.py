@@ -7,7 +7,9 @@ coarsened by powers of two; scenes with cell-wise data such as SPE10 at their ow
   TPFA, MPFA-O, FEM P1, P2 and RT0/DG0;
 * tensor permeability: MMPFA Schemes II and III, TPFA (inconsistent for full tensors), MPFA-O, FEM;
 * no exact solution (SPE10): every method is measured against a TPFA solve on the same cells, at the
-  cell centres, with Eq. (4.81) (the thesis' Fig. 4.13 measure);
+  cell centres: ``l2_rel`` (Eq. (4.81), the L2 norm of the pointwise relative difference), ``max_rel``
+  (its maximum over the cells, the "maximum relative error" of Fig. 4.13), ``max_diff_rel``
+  (``max |u - u_TPFA| / max |u_TPFA|``) and ``l2_norm_rel`` (``||u - u_TPFA|| / ||u_TPFA||``);
 * gmsh domains (the L-shape): M-SPH, Schwaiger and Scheme III on the mesh vertices, TPFA on its
   cells, FEM P1/P2 on the mesh; levels halve ``[domain] mesh_size``.
 
@@ -34,7 +36,7 @@ from .permeability import is_cellwise
 from .runner import exact_solution_of, run_scene
 from .scene import SceneError, load_scene, parse_scene
 
-__all__ = ["run_comparison", "DEFAULT_SCENES", "methods_for"]
+__all__ = ["run_comparison", "DEFAULT_SCENES", "methods_for", "cell_difference"]
 
 #: the embedded default set (shipped in problems/scenes): (4.82), the anisotropic tensor, SPE10 layer 85,
 #: and a gmsh L-shaped domain with its corner singularity
@@ -101,6 +103,23 @@ def _threshold_costs(recs: list[dict], key: str = "l2_rel") -> dict[str, float |
             cost = pts[0][1]
         out[f"{tol:.0e}"] = cost
     return out
+
+
+def cell_difference(u: np.ndarray, ref: np.ndarray) -> dict[str, float]:
+    """Differences of cell values ``u`` from a reference (equal cell volumes), where ``ref != 0``:
+
+    ``l2_rel`` (Eq. (4.81): RMS of the pointwise relative difference), ``max_rel`` (its maximum, the
+    "maximum relative error" of Fig. 4.13), ``max_diff_rel`` (``max |u - ref| / max |ref|``) and
+    ``l2_norm_rel`` (``||u - ref|| / ||ref||``).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ok = np.isfinite(u) & (np.abs(ref) > 0)
+        d = u[ok] - ref[ok]
+        rel = float(np.sqrt(np.mean((d / ref[ok]) ** 2)))
+        mx = float(np.max(np.abs(d) / np.abs(ref[ok])))
+    return {"l2_rel": rel, "max_rel": mx,
+            "max_diff_rel": float(np.max(np.abs(d)) / max(float(np.max(np.abs(ref[ok]))), 1e-300)),
+            "l2_norm_rel": float(np.linalg.norm(d) / max(float(np.linalg.norm(ref[ok])), 1e-300))}
 
 
 def _gather_cells(comm, ids, vals, n_cells):
@@ -174,14 +193,8 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
                 refs[key] = glob
             ref = refs.get(key)
             if ref is not None:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ok = np.isfinite(glob) & (np.abs(ref) > 0)
-                    rel = np.sqrt(np.mean(((glob[ok] - ref[ok]) / ref[ok]) ** 2))
-                    mx = float(np.max(np.abs(glob[ok] - ref[ok]) / np.abs(ref[ok])))
-                nrm = float(np.linalg.norm(glob[ok] - ref[ok]) / max(np.linalg.norm(ref[ok]), 1e-300))
-                rec["error"] = {"l2_rel": float(rel) if method != "tpfa" else 0.0,
-                                "max_rel": mx if method != "tpfa" else 0.0,
-                                "l2_norm_rel": nrm if method != "tpfa" else 0.0, "reference": "tpfa"}
+                diff = cell_difference(glob, ref)
+                rec["error"] = {**({k: 0.0 for k in diff} if method == "tpfa" else diff), "reference": "tpfa"}
         rec["label"] = method
         rec["level"] = lev
         rec["scene_file"] = scene.path
@@ -217,17 +230,19 @@ def _write_report(outdir: Path, records: list[dict], nranks: int) -> None:
         ok = [r for r in recs if "failed" not in r and "error" in r]
         plot_error_vs_time(str(outdir / f"{name}_error_vs_time.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
         plot_convergence(str(outdir / f"{name}_convergence.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
-        lines += [f"## {name}", "", "| method | unknowns | l2_rel | max_abs (max_rel vs TPFA) | norm-rel | iterations | assemble | setup | solve | total |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"## {name}", "", "| method | unknowns | l2_rel | max_abs (max_rel vs TPFA) | norm-rel "
+                  "| max diff / max ref (vs TPFA) | iterations | assemble | setup | solve | total |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in sorted(recs, key=lambda r: (r["label"], r["n_dofs"])):
             if "failed" in r:
-                lines.append(f"| {r['label']} | - | failed: {r['failed'][:80]} | | | | | | | |")
+                lines.append(f"| {r['label']} | - | failed: {r['failed'][:80]} | | | | | | | | |")
                 continue
             e = r.get("error", {})
             t = r["times"]
             lines.append(f"| {r['label']} | {r['n_dofs']} | {e.get('l2_rel', float('nan')):.3e} | "
                          f"{e.get('max_abs', e.get('max_rel', float('nan'))):.3e} | "
-                         f"{e.get('l2_norm_rel', float('nan')):.3e} | {r['solver']['iterations']} | "
+                         f"{e.get('l2_norm_rel', float('nan')):.3e} | {e.get('max_diff_rel', float('nan')):.3e} | "
+                         f"{r['solver']['iterations']} | "
                          f"{t['assemble']:.3f} | {t['setup']:.3f} | {t['solve']:.3f} | {t['total']:.3f} |")
         lines += ["", "Cost in seconds (total) to reach a relative error (log-log interpolation along the "
                   "refinement path; '-' = not reached):", "",

@@ -77,10 +77,28 @@ def cell_array(spec: str, scene: Scene) -> npt.NDArray[np.float64]:
 
 
 def permeability_at_particles(scene: Scene, cloud: Any) -> npt.NDArray[np.float64]:
-    """Scalar ``(n_local,)`` or tensor ``(n_local, d, d)`` permeability at all local particles."""
+    """Scalar ``(n_local,)`` or tensor ``(n_local, d, d)`` permeability at all local particles.
+
+    Mirrored ghost cells (``[particles] boundary_layer = "mirror"``) take the permeability of the cell
+    they mirror, reflected: ``R K R`` with ``R = diag(+-1)`` flipping the crossed axes (only
+    off-diagonal entries change sign).
+    """
+    K = _permeability_at_particles(scene, cloud)
+    flip = cloud.fields.get("mirror_flip")
+    if flip is not None and K.ndim == 3 and np.any(flip):
+        R = np.ones((len(flip), cloud.dim))
+        for a in range(cloud.dim):
+            R[(np.asarray(flip) >> a) & 1 == 1, a] = -1.0
+        K = K * R[:, :, None] * R[:, None, :]
+    return K
+
+
+def _permeability_at_particles(scene: Scene, cloud: Any) -> npt.NDArray[np.float64]:
     spec = scene.physics["permeability"]
     dim = cloud.dim
     key = "[physics] permeability"
+    # mirrored ghosts are evaluated at the centre of the cell they mirror (cells: their own centre)
+    xs = cloud.fields["mirror_x"] if "mirror_x" in cloud.fields else cloud.x
     if isinstance(spec, list):
         rows = spec if all(isinstance(r, list) for r in spec) else None
         K = np.zeros((cloud.n_local, dim, dim))
@@ -89,13 +107,13 @@ def permeability_at_particles(scene: Scene, cloud: Any) -> npt.NDArray[np.float6
                 if len(spec) != dim:
                     raise SceneError(f"{key}: a diagonal tensor needs {dim} entries, got {len(spec)}")
                 for a in range(dim):
-                    K[:, a, a] = expression_function(spec[a], f"{key}[{a}]", dim)(cloud.x)
+                    K[:, a, a] = expression_function(spec[a], f"{key}[{a}]", dim)(xs)
             else:
                 if len(rows) != dim or any(len(r) != dim for r in rows):
                     raise SceneError(f"{key}: a full tensor needs {dim} x {dim} entries")
                 for a in range(dim):
                     for b in range(dim):
-                        K[:, a, b] = expression_function(rows[a][b], f"{key}[{a}][{b}]", dim)(cloud.x)
+                        K[:, a, b] = expression_function(rows[a][b], f"{key}[{a}][{b}]", dim)(xs)
         except ValueError as err:
             raise SceneError(str(err)) from None
         return K
@@ -108,6 +126,6 @@ def permeability_at_particles(scene: Scene, cloud: Any) -> npt.NDArray[np.float6
             return np.einsum("ni,ij->nij", vals[:, :dim], np.eye(dim))
         return vals
     try:
-        return expression_function(spec, key, dim)(cloud.x)
+        return expression_function(spec, key, dim)(xs)
     except ValueError as err:
         raise SceneError(str(err)) from None

@@ -49,7 +49,8 @@ def build_cloud(scene: Scene, comm: Any) -> PointCloud:
                                       kernel_support=support)
     if p["layout"] == "cells":
         return create_cell_cloud(scene.domain["box"], p["n"], smoothing_factor=float(p["smoothing_factor"]),
-                                 kernel_support=support, comm=comm)
+                                 kernel_support=support, comm=comm,
+                                 boundary_layer=p.get("boundary_layer", "faces"))
     return create_box_cloud(scene.domain["box"], p["n"], smoothing_factor=float(p["smoothing_factor"]),
                             perturbation=float(p["perturbation"]), seed=int(p["seed"]),
                             kernel_support=support, comm=comm, rotation=np.deg2rad(float(p["rotation"])))
@@ -112,6 +113,36 @@ def relative_l2_error(cloud: PointCloud, u: npt.ArrayLike, u_ref: npt.ArrayLike,
     return l2_error(cloud, rel, m)
 
 
+def _mirror_reduction(scene: Scene, exact: ExactSolution | None, cloud: PointCloud, op: Any, perm: Any):
+    """Eliminate the mirrored ghost cells of ``op.A`` (``[particles] boundary_layer = "mirror"``)."""
+    from .mirror import mirror_closure, reduce_mirror_ghosts
+
+    b = scene.boundary
+    n, dim = cloud.n_owned, cloud.dim
+    g = None
+    if b["dirichlet"]:
+        if "dirichlet_value" in b:
+            g = expression_function(b["dirichlet_value"], "[boundary] dirichlet_value", dim)
+        else:
+            g = exact.dirichlet or exact.u
+    q = None
+    if b["neumann"]:
+        if "neumann_value" in b:
+            qf = expression_function(b["neumann_value"], "[boundary] neumann_value", dim)
+
+            def q(pts, nrm):
+                return np.broadcast_to(qf(pts), (len(pts),))
+        elif exact is not None and exact.flux is not None:
+            q = exact.flux
+    P = np.asarray(perm)[:n]
+    Kn = np.einsum("nii->ni", P) if P.ndim == 3 else np.repeat(P[:, None], dim, axis=1)
+    try:
+        closure = mirror_closure(cloud, scene.domain["box"], b["dirichlet"], g, q, Kn)
+    except ValueError as err:
+        raise SceneError(f"[boundary] {err}") from None
+    return reduce_mirror_ghosts(op.A, cloud, closure)
+
+
 def _field(scene: Scene, key: str, value: Any, cloud: PointCloud) -> npt.NDArray[np.float64]:
     try:
         f = expression_function(value, key, cloud.dim)
@@ -149,6 +180,10 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
     nmask = cloud.boundary_mask(b["neumann"])[:n] if scene.task == "solve" and b["neumann"] else None
     if dmask is not None and nmask is not None:
         nmask = nmask & ~dmask  # corners shared with a Dirichlet side are Dirichlet
+    mirror = cloud.origin.get("boundary_layer") == "mirror"
+    if mirror:  # mirrored ghost cells: identity rows here, eliminated after assembly (problems/mirror.py)
+        dmask = ~np.asarray(cloud.fields["is_cell"][:n], bool)
+        nmask = None
     t0 = time.perf_counter()
     if scheme in MESHLESS_TENSOR:
         op = assemble_mmpfa(cloud, perm, scheme=scheme, kernel=m_cfg["kernel"], gradient=m_cfg["gradient"],
@@ -198,7 +233,7 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
         elif exact is not None and exact.source is not None:
             rhs[interior] = exact.source(xo[interior])
         drows = op.row_kind == 1
-        if drows.any():
+        if drows.any() and not mirror:
             if "dirichlet_value" in b:
                 rhs[drows] = _field(scene, "[boundary] dirichlet_value", b["dirichlet_value"], cloud)[:n][drows]
             else:
@@ -214,6 +249,15 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
                 g = exact.flux(xo[nrows], cloud.normal[:n][nrows])
             rhs[nrows] = g / cloud.h[:n][nrows]  # rows of Eq. (4.85) are divided by h_I
         bvec = create_vector(comm, rhs, cloud.n_global)
+        red = None
+        if mirror:
+            red = _mirror_reduction(scene, exact, cloud, op, perm)
+            A = red.A
+            full_b, bvec = bvec, red.rhs(bvec)
+            full_b.destroy()
+            result["n_dofs"] = red.n_global
+            result["nnz"] = int(A.getInfo()["nz_used"])
+            diagnostics["mean_neighbours"] = result["nnz"] / red.n_global - 1.0
         xvec = A.createVecRight()
         t1 = time.perf_counter()
         options = dict(scene.solver) if scene.solver else dict(DEFAULT_SOLVER)
@@ -235,7 +279,7 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
         reason = ksp.getConvergedReason()
         reason_name = next((k for k, v in vars(PETSc.KSP.ConvergedReason).items()
                             if isinstance(v, int) and v == reason and not k.startswith("_")), str(reason))
-        uh = np.array(xvec.getArray(readonly=True))
+        uh = red.expand(xvec) if red is not None else np.array(xvec.getArray(readonly=True))
         result["solver"] = {"iterations": int(ksp.getIterationNumber()), "converged": bool(reason > 0),
                             "reason": reason_name, "ksp_type": ksp.getType(),
                             "pc_type": ksp.getPC().getType(),
@@ -251,8 +295,9 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
                 "l2": l2_error(cloud, err, em),
                 "max_abs": float(comm.allreduce(float(np.max(np.abs(err[em]))) if em.any() else 0.0, op=MPI.MAX)),
             }
-        umin = comm.allreduce(float(uh.min()) if n else np.inf, op=MPI.MIN)
-        umax = comm.allreduce(float(uh.max()) if n else -np.inf, op=MPI.MAX)
+        uc = uh[np.asarray(cloud.fields["is_cell"][:n], bool)] if mirror else uh  # ghosts are no solution
+        umin = comm.allreduce(float(uc.min()) if len(uc) else np.inf, op=MPI.MIN)
+        umax = comm.allreduce(float(uc.max()) if len(uc) else -np.inf, op=MPI.MAX)
         diagnostics.update({"solution_min": umin, "solution_max": umax})
         result["_solution"] = uh  # owned values, removed before writing JSON
         if "is_cell" in cloud.fields:
@@ -261,6 +306,8 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[st
         ksp.destroy()
         for v in (bvec, xvec):
             v.destroy()
+        if red is not None:
+            red.destroy()
     op.destroy()
     # total = what the method costs: cloud + assemble + setup + solve (not the exact solution/error)
     result["times"]["cloud"] = t_cloud

@@ -16,6 +16,9 @@ Keys (``*`` = required)::
                perturbation    fraction of the spacing (default 0.1 for "perturbed")
                seed            integer (default 0)
                smoothing_factor  f of h = f h_p (default 1.2)
+               boundary_layer  "faces" (default) | "mirror"; layout "cells" only: one particle per
+                               boundary face (unknowns with Dirichlet/Neumann rows), or mirrored ghost
+                               cells outside the faces, eliminated (one unknown per cell)
                rotation        degrees, 2D only (rotated patch of section 4.4.2)
     [physics]  permeability    number or numpy expression in x, y, z (default 1); a list (diagonal
                                or full tensor of numbers/expressions); "FILE.npy"; "spe10:KK";
@@ -96,6 +99,7 @@ SCHEMA: dict[str | None, dict[str, tuple[Any, str]]] = {
         "seed": (int, "an integer"),
         "smoothing_factor": ("positive", "a positive number"),
         "rotation": ("number", "a number (degrees)"),
+        "boundary_layer": (("faces", "mirror"), "'faces' or 'mirror' (layout 'cells')"),
     },
     "physics": {"permeability": (_permeability_spec, "a number, an expression in x, y, z, a list "
                                  "(diagonal or full tensor of numbers/expressions), 'FILE.npy', 'spe10:KK' "
@@ -226,6 +230,12 @@ def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
                  **data.get("particles", {})}
     if particles["layout"] == "cells" and any(k < 1 for k in particles["n"]):
         raise SceneError("[particles] n: cells per direction must be >= 1")
+    if "boundary_layer" in particles and particles["layout"] != "cells":
+        raise SceneError(f"[particles] boundary_layer applies to layout = 'cells', not {particles['layout']!r}")
+    particles.setdefault("boundary_layer", "faces")
+    if particles["boundary_layer"] == "mirror" and task != "solve":
+        raise SceneError("[particles] boundary_layer = 'mirror' needs task = 'solve' (the ghosts are eliminated "
+                         "from the solved system)")
     particles.setdefault("perturbation", 0.1 if particles["layout"] == "perturbed" else 0.0)
     if particles["layout"] == "grid" and particles["perturbation"]:
         raise SceneError("[particles] perturbation is set but layout = 'grid': use layout = 'perturbed'")
@@ -281,7 +291,7 @@ def _parse_gmsh_scene(data: dict[str, Any], path: str | None) -> Scene:
                  **data.get("particles", {})}
     if particles["layout"] != "vertices":
         raise SceneError("[particles] layout: a gmsh domain puts the particles at the mesh vertices ('vertices')")
-    for k in ("n", "perturbation", "rotation"):
+    for k in ("n", "perturbation", "rotation", "boundary_layer"):
         if k in data.get("particles", {}):
             raise SceneError(f"[particles] {k} does not apply to a gmsh domain (the mesh gives the particles)")
     task = data.get("task", "solve")
