@@ -2,12 +2,16 @@
 
 Cases: the 450 m/s uniaxial plate impact of section 3.3 (Al 2024-T4 onto Cu OFHC, 5x5 particles
 across, 3D with symmetry planes) and a 2D plane-strain elastic-plastic impact of about 1e5
-particles (Cu onto Cu at 200 m/s). Run::
+particles (Cu onto Cu at 200 m/s), the latter with the plane-strain passes (``impact_2d``) and,
+for comparison, with the generic 3x3 passes (``impact_2d_generic``). Run::
 
-    ./setup.sh -- python comparisons/impact/benchmark.py [--n2d 100000] [--steps 40]
+    ./setup.sh -- python comparisons/impact/benchmark.py [--n2d 100000] [--steps 20] [--repeat 5]
 
-The machine is shared, so the 2-thread figure is printed as a ratio against the 1-thread run
-measured in the same process, and each figure is the best of ``--repeat`` timings.
+The machine is shared, so everything is measured within one run: each case is set up once and
+then stepped alternately on 1 and on 2 threads, ``--repeat`` times, and each figure is the best
+of those timings (wall clock, and per CPU-second of the process, i.e. per core actually
+obtained). The speed-up is the ratio of the best wall-clock times; the load average is printed
+next to it.
 """
 
 from __future__ import annotations
@@ -43,48 +47,69 @@ def case_2d(n: int):
     return bodies, 2, []
 
 
-def run(bodies, dim, planes, steps, threads, repeat):
-    numba.set_num_threads(threads)
-    best = np.inf
-    best_cpu = np.inf
+def run(bodies, dim, planes, steps, threads, repeat, **opts):
+    """Best wall and CPU time of ``steps`` steps per thread count, interleaved."""
+    sc = TLSPHScheme(**opts)
+    st = sc.setup(bodies, dim, planes)
+    it = LeapfrogIntegrator(sc)
+    wall = {t: np.inf for t in threads}
+    cpu = {t: np.inf for t in threads}
+    for t in threads:  # warm-up (compilation, first-touch of the buffers)
+        numba.set_num_threads(t)
+        for _ in range(3):
+            it.step()
     for _ in range(repeat):
-        sc = TLSPHScheme()
-        st = sc.setup(bodies, dim, planes)
-        it = LeapfrogIntegrator(sc)
-        for _ in range(3):  # warm-up (compilation, caches)
-            it.step()
-        t0 = time.perf_counter()
-        c0 = time.process_time()
-        for _ in range(steps):
-            it.step()
-        best = min(best, time.perf_counter() - t0)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    # wall-clock rate, and rate per CPU-second (per core actually obtained on a shared machine)
-    return st.n, st.n * steps / best, st.n * steps / best_cpu
+        for t in threads:
+            numba.set_num_threads(t)
+            t0, c0 = time.perf_counter(), time.process_time()
+            for _ in range(steps):
+                it.step()
+            wall[t] = min(wall[t], time.perf_counter() - t0)
+            cpu[t] = min(cpu[t], time.process_time() - c0)
+    return st.n, {t: st.n * steps / wall[t] for t in threads}, \
+        {t: st.n * steps / cpu[t] for t in threads}
 
 
-def main() -> None:
+def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n2d", type=int, default=100_000)
-    ap.add_argument("--steps", type=int, default=40)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--cases", nargs="+", default=["plate_impact_450_3d", "impact_2d",
+                                                   "impact_2d_generic"])
     ap.add_argument("--json", default="comparisons/out/impact/benchmark.json")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
+    threads = [1, 2] if numba.config.NUMBA_NUM_THREADS >= 2 else [1]
+    cases = {"plate_impact_450_3d": (plate_case, {}),
+             "impact_2d": (lambda: case_2d(a.n2d), {}),
+             "impact_2d_generic": (lambda: case_2d(a.n2d), {"specialised": False})}
     out = {}
-    for name, case in (("plate_impact_450_3d", plate_case()), ("impact_2d", case_2d(a.n2d))):
-        n, r1, c1 = run(*case, a.steps, 1, a.repeat)
-        _, r2, c2 = run(*case, a.steps, 2, a.repeat)
-        load = os.getloadavg()[0]
-        out[name] = {"particles": n, "steps": a.steps, "psps_1thread": r1, "psps_2threads": r2,
-                     "speedup_2": r2 / r1, "psps_per_cpu_s_1thread": c1,
-                     "psps_per_cpu_s_2threads": c2, "loadavg_1min": load}
-        print(f"{name:22s} n={n:7d}  wall: 1 thread {r1:10.3e} particle-steps/s, 2 threads "
-              f"{r2:10.3e}, speed-up {r2 / r1:.2f} | per CPU-second: 1 thread {c1:10.3e}, "
-              f"2 threads {c2:10.3e} (load average {load:.1f} on {os.cpu_count()} cores)",
-              flush=True)
-    os.makedirs(os.path.dirname(a.json), exist_ok=True)
-    with open(a.json, "w") as f:
-        json.dump(out, f, indent=2)
+    for name in a.cases:
+        make, opts = cases[name]
+        load0 = os.getloadavg()[0]
+        n, wall, cpu = run(*make(), a.steps, threads, a.repeat, **opts)
+        load1 = os.getloadavg()[0]
+        r1, c1 = wall[1], cpu[1]
+        r2, c2 = wall.get(2, np.nan), cpu.get(2, np.nan)
+        out[name] = {"particles": n, "steps": a.steps, "repeat": a.repeat,
+                     "psps_1thread": r1, "psps_2threads": r2, "speedup_2": r2 / r1,
+                     "psps_per_cpu_s_1thread": c1, "psps_per_cpu_s_2threads": c2,
+                     "loadavg_1min": [load0, load1]}
+        print(f"{name:20s} n={n:7d}  wall: 1 thread {r1:9.3e} particle-steps/s, 2 threads "
+              f"{r2:9.3e}, speed-up {r2 / r1:.2f} | per CPU-second: 1 thread {c1:9.3e}, "
+              f"2 threads {c2:9.3e} (load average {load0:.1f}-{load1:.1f} on "
+              f"{os.cpu_count()} cores)", flush=True)
+    if "impact_2d" in out and "impact_2d_generic" in out:
+        g, s = out["impact_2d_generic"], out["impact_2d"]
+        out["specialised_over_generic_per_cpu_s"] = (s["psps_per_cpu_s_1thread"]
+                                                     / g["psps_per_cpu_s_1thread"])
+        print(f"plane-strain passes over generic passes, 1 thread per CPU-second: "
+              f"{out['specialised_over_generic_per_cpu_s']:.2f}")
+    if a.json:
+        os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=2)
+    return out
 
 
 if __name__ == "__main__":

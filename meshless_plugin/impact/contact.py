@@ -73,12 +73,13 @@ class ContactSearch:
         return (f"ContactSearch(enabled={self.enabled}, surface={self.surface.size}, "
                 f"candidates={self.ca.size}, every={self.every})")
 
-    def update(self, x: npt.NDArray, step: int) -> None:
-        """Rebuild the candidate list if ``step`` is a multiple of ``every``."""
+    def update(self, X: npt.NDArray, u: npt.NDArray, step: int) -> None:
+        """Rebuild the candidate list from the positions ``X + u`` if ``step`` is a multiple of
+        ``every``."""
         if not self.enabled or step % self.every:
             return
         s = self.surface
-        xs = x[s, : self.dim]
+        xs = X[s, : self.dim] + u[s, : self.dim]
         rmax = (1.0 + self.margin) * float(self.spacing[s].max())
         tree = cKDTree(xs)
         ij = tree.query_pairs(rmax, output_type="ndarray")

@@ -6,14 +6,60 @@ it advances velocities and displacements and asks the scheme for stresses and fo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .scheme import TLSPHScheme
 from .state import FIELD_NAMES
 
-__all__ = ["LeapfrogIntegrator", "EnergyBalance", "NonFiniteStateError"]
+__all__ = ["LeapfrogIntegrator", "EnergyBalance", "NonFiniteStateError", "kick_drift",
+           "kick_and_bounds"]
+
+
+@numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
+def kick_drift(dt, dim, v, a, u):
+    """First half of the leapfrog step (2.53)-(2.54): ``v += dt/2 a``, ``u += dt v``."""
+    half = 0.5 * dt
+    for i in numba.prange(v.shape[0]):
+        for d in range(dim):
+            vi = v[i, d] + half * a[i, d]
+            v[i, d] = vi
+            u[i, d] += dt * vi
+
+
+@numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
+def kick_and_bounds(dt, dim, v, a, h, dt_loc, nthreads):
+    """Second half-kick ``v += dt/2 a`` (skipped for ``dt = 0``) and the bounds of the next
+    step (2.62)-(2.63): returns ``(min_I dt_loc_I, min_I sqrt(h_I / |a_I|))`` (``inf`` when no
+    particle accelerates)."""
+    n = v.shape[0]
+    half = 0.5 * dt
+    nchunk = 8 * nthreads
+    size = (n + nchunk - 1) // nchunk
+    lo_c = np.full(nchunk, np.inf)
+    lo_a = np.full(nchunk, np.inf)
+    for ch in numba.prange(nchunk):
+        mc = np.inf
+        ma = np.inf
+        for i in range(ch * size, min(n, (ch + 1) * size)):
+            a2 = 0.0
+            for d in range(dim):
+                ad = a[i, d]
+                a2 += ad * ad
+                if dt != 0.0:
+                    v[i, d] += half * ad
+            if a2 > 0.0:
+                r = h[i] / math.sqrt(a2)
+                if r < ma:
+                    ma = r
+            if dt_loc[i] < mc:
+                mc = dt_loc[i]
+        lo_c[ch] = mc
+        lo_a[ch] = ma
+    return lo_c.min(), math.sqrt(lo_a.min())
 
 
 class NonFiniteStateError(RuntimeError):
@@ -61,14 +107,13 @@ class LeapfrogIntegrator:
         sc = self.scheme
         st = sc.state
         dt = self.dt
-        st.v += 0.5 * dt * st.a
-        st.u += dt * st.v
+        kick_drift(dt, st.dim, st.v, st.a, st.u)
         sc.compute_stress(dt)
         sc.compute_forces(st.step + 1)
-        st.v += 0.5 * dt * st.a
+        bounds = kick_and_bounds(dt, st.dim, st.v, st.a, st.h, sc.dt_loc, numba.get_num_threads())
         st.t += dt
         st.step += 1
-        self.dt = min(sc.stable_dt(), 1.1 * dt, self.dt_max)
+        self.dt = min(sc.stable_dt(bounds), 1.1 * dt, self.dt_max)
         return dt
 
     def energy(self) -> EnergyBalance:

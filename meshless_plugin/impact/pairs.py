@@ -36,7 +36,8 @@ from scipy.spatial import cKDTree
 
 from ..kernels.splines import Kernel, get_kernel
 
-__all__ = ["ReferencePairs", "build_reference_pairs", "update_corrections", "SymmetryPlane"]
+__all__ = ["ReferencePairs", "build_reference_pairs", "update_corrections", "SymmetryPlane",
+           "StepPairs", "build_step_pairs"]
 
 SymmetryPlane = tuple[int, float]  # (axis, coordinate)
 
@@ -249,3 +250,99 @@ def build_reference_pairs(X: npt.ArrayLike, V: npt.ArrayLike, h: npt.ArrayLike,
     if correct:
         update_corrections(pairs, V, dim)
     return pairs
+
+
+@dataclass
+class StepPairs:
+    """The pair list the step loop reads: the active bonds of :class:`ReferencePairs` only, in
+    structure-of-arrays form with the per-pair constants folded in (built once, and again after
+    macrofracture cuts bonds).
+
+    Attributes
+    ----------
+    indptr : (n + 1,) int64
+    nbr : (n_active,) int32
+    code : (n_active,) uint8
+        Mirror code, as in :class:`ReferencePairs`; ``mirrored`` is False when all are 0.
+    dX : (n_active, dim)
+        ``X_J' - X_I``, only the ``dim`` components that can be non-zero.
+    vg : (n_active,)
+        ``V_J gfac``: ``V_J g_IJ = vg dX`` (2.31), the weight of the sums (2.45) and (2.50).
+    half_indptr, half_nbr, half_code, half_dX : CSR arrays
+        The half list for the force pass: each pair once, from the smaller index (``J > I``),
+        plus the pairs of a particle with its own mirror image (``J = I``); the reaction on
+        ``J`` follows from antisymmetry.
+    half_vvg : (n_half,)
+        ``V_I V_J gfac`` (symmetric in ``I, J``).
+    half_hgc : (n_half,)
+        Hourglass pair coefficient ``-alpha_hg V_I V_J (E_I + E_J) W_IJ / (4 |X_IJ|^2)``
+        (Ganzenmueller 2015; symmetric in ``I, J``).
+    mirrored : bool
+    """
+
+    indptr: npt.NDArray[np.int64]
+    nbr: npt.NDArray[np.int32]
+    code: npt.NDArray[np.uint8]
+    dX: npt.NDArray[np.float64]
+    vg: npt.NDArray[np.float64]
+    half_indptr: npt.NDArray[np.int64]
+    half_nbr: npt.NDArray[np.int32]
+    half_code: npt.NDArray[np.uint8]
+    half_dX: npt.NDArray[np.float64]
+    half_vvg: npt.NDArray[np.float64]
+    half_hgc: npt.NDArray[np.float64]
+    mirrored: bool
+
+    def __repr__(self) -> str:
+        n = self.indptr.size - 1
+        return (f"StepPairs(n={n}, pairs={self.nbr.size}, half={self.half_nbr.size}, "
+                f"dim={self.dX.shape[1]}, mirrored={self.mirrored})")
+
+
+def build_step_pairs(pairs: ReferencePairs, V: npt.ArrayLike, E: npt.ArrayLike, dim: int,
+                     hourglass: float) -> StepPairs:
+    """Compact the active bonds of ``pairs`` into a :class:`StepPairs` list.
+
+    Parameters
+    ----------
+    pairs : ReferencePairs
+    V : (n,) array
+        Reference volumes.
+    E : (n,) array
+        Young's modulus of each particle's material (hourglass stiffness).
+    dim : {2, 3}
+    hourglass : float
+        Hourglass coefficient ``alpha_hg``.
+
+    Examples
+    --------
+    >>> X = np.array([[i * 1.0, 0, 0] for i in range(5)])
+    >>> p = build_reference_pairs(X, np.ones(5), np.full(5, 1.2), np.zeros(5, int), 2)
+    >>> sp = build_step_pairs(p, np.ones(5), np.ones(5), 2, 0.05)
+    >>> sp.dX.shape, sp.half_nbr.size
+    ((14, 2), 7)
+    """
+    V = np.asarray(V, np.float64)
+    E = np.asarray(E, np.float64)
+    n = pairs.indptr.size - 1
+    keep = pairs.active != 0
+    owner = np.repeat(np.arange(n), np.diff(pairs.indptr))[keep]
+    nbr = pairs.nbr[keep]
+    dX = np.ascontiguousarray(pairs.dX[keep, :dim])
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(owner, minlength=n), out=indptr[1:])
+    code = np.ascontiguousarray(pairs.code[keep])
+    gfac = pairs.gfac[keep]
+    # half list: J > I, and the images of I itself
+    half = (nbr > owner) | ((nbr == owner) & (code != 0))
+    ho, hn = owner[half], nbr[half]
+    hX = pairs.dX[keep][half]
+    R2 = np.einsum("ij,ij->i", hX, hX)
+    hgc = (-0.25 * hourglass) * V[ho] * V[hn] * (E[ho] + E[hn]) * pairs.w[keep][half] / R2
+    half_indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(ho, minlength=n), out=half_indptr[1:])
+    return StepPairs(indptr=indptr, nbr=np.ascontiguousarray(nbr), code=code, dX=dX,
+                     vg=V[nbr] * gfac, half_indptr=half_indptr,
+                     half_nbr=np.ascontiguousarray(hn), half_code=np.ascontiguousarray(code[half]),
+                     half_dX=np.ascontiguousarray(hX[:, :dim]), half_vvg=V[ho] * V[hn] * gfac[half],
+                     half_hgc=hgc, mirrored=bool(code.any()))

@@ -278,8 +278,7 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
         extra = load_checkpoint(restart, st)
         sc.pairs.active[:] = extra["active"]
         if not extra["active"].all():
-            from .pairs import update_corrections
-            update_corrections(sc.pairs, st.V0, st.dim)
+            sc.refresh_pairs()
         sc.n_failed = int(np.count_nonzero(st.failed)) if st.failed.size else 0
         sc.contact.restore({k[8:]: v for k, v in extra.items() if k.startswith("contact_")})
         sc.B[:] = extra["B"]
