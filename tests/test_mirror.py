@@ -105,7 +105,9 @@ def _scene(dim, scheme, layer="mirror", f=0.5005, **method):
     if layer is not None:
         raw["particles"]["boundary_layer"] = layer
     raw["method"] = {"scheme": scheme, **method}
-    raw["solver"] = {"ksp_type": "gmres", "pc_type": "hypre", "ksp_rtol": 1e-13, "ksp_atol": 1e-50}
+    # a direct solve: these tests compare discretisations, and the face layout at f = 0.5005 is badly
+    # conditioned (GMRES + BoomerAMG breaks down on it with 2 ranks)
+    raw["solver"] = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
     return raw
 
 
