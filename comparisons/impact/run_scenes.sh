@@ -4,7 +4,7 @@
 set -e
 out=comparisons/out/impact/scenes
 mkdir -p "$out"
-for s in spall_al_ti_660 copper_plates_100_2d ti_ti_700_damage_2d; do
+for s in spall_al_ti_660 copper_plates_100_2d copper_plates_100_axisym ti_ti_700_damage_2d; do
   python -m meshless_plugin.impact meshless_plugin/impact/scenes/$s.toml --json "$out/$s.json" \
     --set output.progress=false --set "output.dir=\"$out/$s\""
 done

@@ -47,11 +47,15 @@ class ContactSearch:
         exist (``dt <= 0.3 / omega``, ``omega = sqrt(k (1/m_i + 1/m_j))``), which keeps the
         energy error of the leapfrog integration of the penalty springs below ~1 % of the energy
         they store.
+    weight : (n,) array, optional
+        Per-particle weight of the penalty stiffness: in axisymmetry the reference radius, so
+        that a pair's ``k`` is that of a ring per radian, ``k (R_i + R_j) / 2``.
     """
 
     def __init__(self, body: npt.NDArray, surface: npt.NDArray, spacing: npt.NDArray,
                  K: npt.NDArray, dim: int, stiffness: float = 2.0, margin: float = 0.5,
-                 every: int = 5, mass: npt.NDArray | None = None) -> None:
+                 every: int = 5, mass: npt.NDArray | None = None,
+                 weight: npt.NDArray | None = None) -> None:
         self.body = np.asarray(body)
         self.surface = np.flatnonzero(surface)
         self.spacing = spacing
@@ -65,6 +69,7 @@ class ContactSearch:
         self.d0 = np.zeros(0)
         self.kc = np.zeros(0)
         self.mass = mass if mass is not None else np.ones(self.body.size)
+        self.weight = weight
         self.omega_max = 0.0
         self.enabled = np.unique(self.body).size > 1 and stiffness > 0.0
         self._u_build: npt.NDArray | None = None
@@ -92,6 +97,8 @@ class ContactSearch:
         self.d0 = 0.5 * (self.spacing[self.ca] + self.spacing[self.cb])
         self.kc = (self.stiffness * np.maximum(self.K[self.ca], self.K[self.cb])
                    * self.d0 ** (self.dim - 2))
+        if self.weight is not None:
+            self.kc *= 0.5 * (self.weight[self.ca] + self.weight[self.cb])
         self._omega()
 
     def _omega(self) -> None:

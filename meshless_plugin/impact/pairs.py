@@ -140,7 +140,7 @@ def _images(X: np.ndarray, planes: Sequence[SymmetryPlane], reach: float):
 
 
 @numba.njit(cache=True, parallel=True)
-def _corrections(indptr, nbr, dX, gfac, V, active, dim, C, lam_min):
+def _corrections(indptr, nbr, dX, gfac, V, active, dim, C, lam_min, relative):
     n = indptr.size - 1
     for I in numba.prange(n):
         M = np.zeros((3, 3))
@@ -155,7 +155,13 @@ def _corrections(indptr, nbr, dX, gfac, V, active, dim, C, lam_min):
             M[a, a] = 1.0
         # C = M^{-T}, Eq. (2.37); fall back to the identity when M is singular (isolated particle)
         det = np.linalg.det(M)
-        if abs(det) < 1e-8:
+        tol = 1e-8
+        if relative:  # M has the units of V / dim-volume (axisymmetry: a length)
+            tr = 0.0
+            for a in range(dim):
+                tr += M[a, a]
+            tol *= abs(tr / dim) ** dim
+        if abs(det) < tol or det == 0.0:
             C[I] = np.eye(3)
             lam_min[I] = 0.0
             continue
@@ -165,10 +171,15 @@ def _corrections(indptr, nbr, dX, gfac, V, active, dim, C, lam_min):
         lam_min[I] = np.linalg.eigvalsh(Ms)[0]
 
 
-def update_corrections(pairs: ReferencePairs, V: np.ndarray, dim: int) -> None:
-    """Recompute ``C`` (2.37) and the corrected gradients after bonds were broken."""
+def update_corrections(pairs: ReferencePairs, V: np.ndarray, dim: int,
+                       relative: bool = False) -> None:
+    """Recompute ``C`` (2.37) and the corrected gradients after bonds were broken.
+
+    ``C = I`` where the moment matrix ``M`` is singular: ``|det M| < 1e-8``, or with
+    ``relative = True`` (for weights that are not volumes of dimension ``dim``, as the ring
+    volumes ``R A`` of axisymmetry) ``|det M| < 1e-8 (tr M / dim)^dim``."""
     _corrections(pairs.indptr, pairs.nbr, pairs.dX, pairs.gfac, V, pairs.active, dim, pairs.C,
-                 pairs.lam_min)
+                 pairs.lam_min, bool(relative))
 
 
 def build_reference_pairs(X: npt.ArrayLike, V: npt.ArrayLike, h: npt.ArrayLike,

@@ -45,12 +45,19 @@ def _signs(code, k, mirrored):
 @numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
 def kinematics_and_stress_2d(dt, prm, mtab, mat, indptr, nbr, code, dX, vg, mirrored, C, u, v,
                              F, S, p, e, rho, rho0, eps_p, lam_dot, omega, alpha, Dent, failed,
-                             T, d_rate, h, c, q_hg, sigma, P, B, dt_loc, nthreads):
-    """Groups ``kinematics`` (2.44)-(2.45) and ``constitutive`` in plane strain (one pass).
+                             T, d_rate, h, c, q_hg, sigma, P, B, dt_loc, nthreads, r_axis):
+    r"""Groups ``kinematics`` (2.44)-(2.45) and ``constitutive`` in plane strain or
+    axisymmetry (one pass).
 
     ``F_I = I + sum_J V_J (u_J - u_I) (x) C_I g_IJ`` and its rate with ``v`` (Eq. (2.45)), then
     :func:`~meshless_plugin.impact.terms.stress_update`, then ``B_I = P_I C_I`` (2x2 block).
+
+    ``r_axis`` is empty in plane strain (``F_zz = 1``). In axisymmetry it holds the reference
+    radius ``R_I`` (component 1 is ``r``, component 0 is ``z``; the third component is the hoop
+    direction): then ``F_thth = r / R = 1 + u_r / R`` with rate ``v_r / R`` (see
+    :class:`~meshless_plugin.impact.scheme.TLSPHScheme`).
     """
+    axisym = r_axis.size > 0
     n = u.shape[0]
     nchunk = 8 * nthreads
     size = (n + nchunk - 1) // nchunk
@@ -95,6 +102,9 @@ def kinematics_and_stress_2d(dt, prm, mtab, mat, indptr, nbr, code, dX, vg, mirr
             c01 = C[I, 0, 1]
             c10 = C[I, 1, 0]
             c11 = C[I, 1, 1]
+            if axisym:  # hoop stretch F_thth = r / R and its rate v_r / R
+                Fu[2, 2] = 1.0 + uI1 / r_axis[I]
+                Fd[2, 2] = vI1 / r_axis[I]
             # F = I + G C^T (Eq. (2.45)); C is block-diagonal in 2D
             Fu[0, 0] = gu00 * c00 + gu01 * c01 + 1.0
             Fu[0, 1] = gu00 * c10 + gu01 * c11
@@ -114,6 +124,7 @@ def kinematics_and_stress_2d(dt, prm, mtab, mat, indptr, nbr, code, dX, vg, mirr
             F[I, 0, 1] = Fu[0, 1]
             F[I, 1, 0] = Fu[1, 0]
             F[I, 1, 1] = Fu[1, 1]
+            F[I, 2, 2] = Fu[2, 2]
             p00 = P[I, 0, 0]
             p01 = P[I, 0, 1]
             p10 = P[I, 1, 0]

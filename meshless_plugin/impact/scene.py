@@ -120,6 +120,19 @@ def validate_scene(scene: dict[str, Any]) -> str | None:
         TLSPHScheme(**scene.get("scheme", {}))
     except ValueError as err:
         return f"scene key 'scheme': {err}"
+    if scene.get("scheme", {}).get("axisymmetric", False):
+        if dim != 2:
+            return f"scene key 'scheme.axisymmetric' needs dim = 2 (axes z, r), got dim = {dim!r}"
+        if not scene.get("scheme", {}).get("specialised", True):
+            return "scene key 'scheme.axisymmetric' needs 'scheme.specialised' = true"
+        for pl in sym.get("planes", []):
+            if pl[0] == 1 and pl[1] != 0.0:
+                return ("scene key 'symmetry.planes': in axisymmetry the only plane normal to "
+                        f"r (axis 1) is the axis [1, 0.0], got {pl!r}")
+        for i, b in enumerate(scene.get("bodies", [])):
+            if b.get("shape", "box") == "box" and "lo" in b and b["lo"][1] < 0.0:
+                return (f"scene key 'bodies[{i}].lo' must have r = lo[1] >= 0 in "
+                        f"axisymmetry (the axis is r = 0), got {b['lo']!r}")
     pr = scene.get("probes", {})
     msg = _unknown("probes", pr, _PROBES)
     if msg:
