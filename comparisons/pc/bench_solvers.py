@@ -2,12 +2,17 @@
 
 One run per problem (islands, fractures at ``--n`` x ``--n`` with contrast ``--contrast``, SPE10
 layer 85, optionally the full SPE10 field): TPFA matrix, CG with the unpreconditioned residual norm
-to ``rtol`` 1e-8 (same stopping test for every PC), set-up, solve and total seconds, and the same
-over a 20-solve IMPES-like sequence (mobility changes between solves, pattern fixed). Ratios are
-against hypre measured in the same run. Writes CSV/JSON to ``comparisons/out/pc/``.
+to ``rtol`` 1e-8 (same KSP and stopping test for every PC), set-up, solve and total seconds, and the
+same over a 20-solve IMPES-like sequence (mobility changes between solves, pattern fixed, one
+matrix refilled in place per solver). All solvers run in the same process, their repeats
+interleaved, and ratios are against hypre (default options) of the same run, in wall seconds and
+in process CPU seconds (max over ranks; less sensitive to other jobs on a shared machine). Writes
+JSON to ``comparisons/out/pc/``.
 
     ./setup.sh -- python comparisons/pc/bench_solvers.py --problems islands fractures spe10
     ./setup.sh -- mpirun -n 2 python comparisons/pc/bench_solvers.py --problems spe10
+
+See docs/preconditioners.md for the solver names and the measured tables.
 """
 
 from __future__ import annotations
@@ -34,6 +39,22 @@ comm = MPI.COMM_WORLD
 OUT = os.path.join(os.path.dirname(__file__), "..", "out", "pc")
 
 PY = {"pc_type": "python"}
+# smoothed aggregation tuned for high contrast: drop couplings below 5 % (keeps islands and fractures
+# out of the background aggregates), Chebyshev(1)/Jacobi smoothing, and over a sequence keep the
+# prolongators of the first set-up (only the Galerkin products are redone: the a-priori coarse space
+# of the thesis, reused); -pc_gamg_recompute_esteig 0 keeps the Chebyshev bounds too
+GAMG_SA = {"pc_type": "gamg", "pc_gamg_agg_nsmooths": 1, "pc_gamg_threshold": 0.05,
+           "mg_levels_ksp_max_it": 1, "pc_gamg_reuse_interpolation": 1, "pc_gamg_recompute_esteig": 0}
+HYPRE_HMIS = {"pc_type": "hypre", "pc_hypre_boomeramg_coarsen_type": "HMIS",
+              "pc_hypre_boomeramg_interp_type": "ext+i", "pc_hypre_boomeramg_P_max": 4}
+DEFL = {**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC", "deflation_space": "physics",
+        "deflation_variant": "bnn"}
+
+
+def _inner(opts: dict) -> dict:
+    return {"deflation_" + k: v for k, v in opts.items()}
+
+
 SOLVERS = {
     "hypre": {"pc_type": "hypre"},
     "gamg": {"pc_type": "gamg"},
@@ -49,6 +70,10 @@ SOLVERS = {
     "defl-physics+gamg": {**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC",
                           "deflation_space": "physics", "deflation_pc_type": "gamg",
                           "deflation_variant": "bnn"},
+    "gamg-sa-reuse": GAMG_SA,
+    "hypre-hmis": HYPRE_HMIS,
+    "defl-physics+gamg-sa-reuse": {**DEFL, **_inner(GAMG_SA)},
+    "defl-physics+hypre-hmis": {**DEFL, **_inner(HYPRE_HMIS)},
     "msmbm-ilu": {**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "bjacobi"},
     # compact variant for 3D: zeroth order, support 1.2 coarse spacings (first order fills P badly in 3D)
     "msmbm-ilu-compact": {**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "bjacobi",
@@ -80,6 +105,14 @@ def _KX_FULL():
     return _cache["kx"]
 
 
+def _load() -> str:
+    try:
+        with open("/proc/loadavg") as fh:
+            return " ".join(fh.read().split()[:3])
+    except OSError:
+        return "?"
+
+
 def make_ksp(pr, opts: dict, prefix: str, rtol: float, max_it: int, lag: bool = False) -> PETSc.KSP:
     o = PETSc.Options()
     for k, v in opts.items():
@@ -96,50 +129,74 @@ def make_ksp(pr, opts: dict, prefix: str, rtol: float, max_it: int, lag: bool = 
     return ksp
 
 
-def run_one(pr, name, opts, rtol, max_it, repeat=3):
-    """Best of ``repeat`` fresh set-ups and solves (the machine is shared; timings are noisy)."""
-    best = None
-    for _ in range(repeat):
-        r = _run_once(pr, name, opts, rtol, max_it)
-        if best is None or r["total"] < best["total"]:
-            best = r
-    return best
-
-
 def _run_once(pr, name, opts, rtol, max_it):
     ksp = make_ksp(pr, opts, f"b_{name.replace('-', '_').replace('+', '_')}_", rtol, max_it)
     ksp.setOperators(pr.A)
     x = pr.b.duplicate()
     comm.Barrier()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ksp.setUp()
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     ksp.solve(pr.b, x)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     res = dict(its=ksp.getIterationNumber(), reason=int(ksp.getConvergedReason()),
-               setup=comm.allreduce(t1 - t0, op=MPI.MAX), solve=comm.allreduce(t2 - t1, op=MPI.MAX))
+               setup=comm.allreduce(t1 - t0, op=MPI.MAX), solve=comm.allreduce(t2 - t1, op=MPI.MAX),
+               cpu=comm.allreduce(c2 - c0, op=MPI.MAX))
     res["total"] = res["setup"] + res["solve"]
     ksp.destroy()
     x.destroy()
     return res
 
 
+def run_sequences(base, mats, names, rtol, max_it, repeat=2):
+    """The sequence as a simulator runs it, for several solvers at once.
+
+    Each solver has its KSP and one matrix, refilled with the values of each step (untimed, as
+    assembly is); ``KSPSetOperators`` + ``KSPSolve`` are timed together (set-up included). The
+    solvers take turns at every step, and the whole sequence is run ``repeat`` times; the time of a
+    step is its minimum over the repeats, so that all solvers sample the same periods of the shared
+    machine's load. Wall seconds and process CPU seconds (max over ranks) are both kept.
+    """
+    out = {n: dict(its=[], wall=np.full((repeat, len(mats)), np.inf), cpu=np.full((repeat, len(mats)), np.inf),
+                   fails=0) for n in names}
+    for rep in range(repeat):
+        runs = {}
+        for n in names:
+            lag = n == "hypre-lagged"
+            opts = REFERENCE_LAGGED[n] if lag else SOLVERS[n]
+            ksp = make_ksp(base, opts, f"s{rep}_{n.replace('-', '_').replace('+', '_')}_", rtol, max_it)
+            runs[n] = (ksp, mats[0][0].duplicate(copy=True), base.b.duplicate(), lag)
+        for k, (Ak, b) in enumerate(mats):
+            for n in names:
+                ksp, A, x, lag = runs[n]
+                Ak.copy(A, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+                comm.Barrier()
+                t0, c0 = time.perf_counter(), time.process_time()
+                ksp.setOperators(A)
+                ksp.getPC().setReusePreconditioner(lag and k > 0)  # hypre-lagged: set up on the first matrix only
+                ksp.solve(b, x)
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                out[n]["wall"][rep, k] = comm.allreduce(wall, op=MPI.MAX)
+                out[n]["cpu"][rep, k] = comm.allreduce(cpu, op=MPI.MAX)
+                if rep == 0:
+                    out[n]["its"].append(ksp.getIterationNumber())
+                    out[n]["fails"] += int(ksp.getConvergedReason() <= 0)
+        for ksp, A, x, _ in runs.values():
+            ksp.destroy()
+            A.destroy()
+            x.destroy()
+    res = {}
+    for n, r in out.items():
+        res[n] = dict(its_mean=float(np.mean(r["its"])), its_max=int(np.max(r["its"])), fails=r["fails"],
+                      total=float(r["wall"].min(axis=0).sum()), cpu=float(r["cpu"].min(axis=0).sum()),
+                      total_first_repeat=float(r["wall"][0].sum()))
+    return res
+
+
 def run_sequence(problem, n, contrast, base, mats, name, opts, rtol, max_it, lag=False):
-    ksp = make_ksp(base, opts, f"s_{name.replace('-', '_').replace('+', '_')}_", rtol, max_it, lag=lag)
-    x = base.b.duplicate()
-    its, total, fails = [], 0.0, 0
-    for k, (A, b) in enumerate(mats):
-        comm.Barrier()
-        t0 = time.perf_counter()
-        ksp.setOperators(A)
-        ksp.getPC().setReusePreconditioner(lag and k > 0)  # hypre-lagged: set up on the first matrix only
-        ksp.solve(b, x)
-        total += comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
-        its.append(ksp.getIterationNumber())
-        fails += ksp.getConvergedReason() <= 0
-    ksp.destroy()
-    x.destroy()
-    return dict(its_mean=float(np.mean(its)), its_max=int(np.max(its)), total=total, fails=int(fails))
+    """One solver over the sequence (kept for the smoke test): see :func:`run_sequences`."""
+    SOLVERS.setdefault(name, opts)
+    return run_sequences(base, mats, [name], rtol, max_it, repeat=1)[name]
 
 
 def main() -> None:
@@ -154,9 +211,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--no-sequence", action="store_true")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--seq-repeat", type=int, default=2, help="best of this many runs of each sequence")
     ap.add_argument("--seq-solvers", nargs="+",
-                    default=["hypre", "hypre-lagged", "defl-physics+hypre", "defl-physics+hypre-lagged",
-                             "msmbm-ilu"])
+                    default=["hypre", "hypre-lagged", "hypre-hmis", "gamg-sa-reuse", "defl-physics+hypre",
+                             "defl-physics+hypre-hmis", "defl-physics+gamg-sa-reuse", "msmbm-ilu"])
     args, _ = ap.parse_known_args()
     args.solvers = [s for s in args.solvers if s in SOLVERS]
     os.makedirs(OUT, exist_ok=True)
@@ -164,20 +222,34 @@ def main() -> None:
     for problem in args.problems:
         pr = make(problem, args.n, args.contrast)
         N = pr.A.getSize()[0]
-        PETSc.Sys.Print(f"\n== {problem}: N = {N}, ranks = {comm.size}, rtol = {args.rtol} (CG, true residual)")
-        PETSc.Sys.Print(f"{'solver':28s} {'its':>5s} {'reason':>6s} {'setup':>8s} {'solve':>8s} {'total':>8s} {'ratio':>6s}")
+        PETSc.Sys.Print(f"\n== {problem}: N = {N}, ranks = {comm.size}, rtol = {args.rtol} (CG, true residual), "
+                        f"load average {_load()}")
+        PETSc.Sys.Print(f"{'solver':28s} {'its':>5s} {'reason':>6s} {'setup':>8s} {'solve':>8s} {'total':>8s} {'ratio':>6s} "
+                        f"{'cpu':>8s} {'ratio':>6s}")
         _run_once(pr, "hypre", SOLVERS["hypre"], args.rtol, args.max_it)  # warm-up (library loading)
-        ref = None
-        for name in [s for s in args.solvers if s not in args.skip]:
-            try:
-                r = run_one(pr, name, SOLVERS[name], args.rtol, args.max_it, args.repeat)
-            except PETSc.Error as e:  # report and continue
-                r = dict(its=-1, reason=-99, setup=np.nan, solve=np.nan, total=np.nan, error=str(e).split("\n")[0])
-            if name == "hypre":
-                ref = r["total"]
-            ratio = r["total"] / ref if ref else np.nan
+        # repeats interleaved over the solvers (repeat-major), best total per solver: every solver
+        # samples the same periods of the machine's (shared) load; a solver that did not converge
+        # is not repeated
+        names = [s for s in args.solvers if s not in args.skip]
+        best: dict = {}
+        for rep in range(args.repeat):
+            for name in names:
+                if rep and best[name].get("reason", 0) <= 0:
+                    continue
+                try:
+                    r = _run_once(pr, name, SOLVERS[name], args.rtol, args.max_it)
+                except PETSc.Error as e:  # report and continue
+                    r = dict(its=-1, reason=-99, setup=np.nan, solve=np.nan, total=np.nan, cpu=np.nan,
+                             error=str(e).split("\n")[0])
+                if name not in best or r["total"] < best[name]["total"]:
+                    best[name] = r
+        ref = best["hypre"] if "hypre" in best else None
+        for name in names:
+            r = best[name]
+            ratio = r["total"] / ref["total"] if ref else np.nan
+            ratio_cpu = r.get("cpu", np.nan) / ref["cpu"] if ref else np.nan
             PETSc.Sys.Print(f"{name:28s} {r['its']:5d} {r['reason']:6d} {r['setup']:8.3f} {r['solve']:8.3f} "
-                            f"{r['total']:8.3f} {ratio:6.2f}")
+                            f"{r['total']:8.3f} {ratio:6.2f} {r.get('cpu', np.nan):8.3f} {ratio_cpu:6.2f}")
             results.append(dict(problem=problem, N=N, ranks=comm.size, solver=name, mode="single", ratio=ratio, **r))
         if not args.no_sequence:
             x = pr.coordinates
@@ -190,19 +262,19 @@ def main() -> None:
                 q = make(problem, args.n, args.contrast, mobility=m if problem != "fractures" else m)
                 mats.append((q.A, q.b))
             PETSc.Sys.Print(f"-- sequence of {args.steps} solves (mobility ratio 5, moving front)")
-            PETSc.Sys.Print(f"{'solver':28s} {'its(mean)':>9s} {'its(max)':>8s} {'fails':>5s} {'total':>8s} {'ratio':>6s}")
-            ref = None
+            PETSc.Sys.Print(f"{'solver':28s} {'its(mean)':>9s} {'its(max)':>8s} {'fails':>5s} {'total':>8s} {'ratio':>6s} "
+                            f"{'cpu':>8s} {'ratio':>6s}")
+            best = run_sequences(pr, mats, args.seq_solvers, args.rtol, args.max_it, args.seq_repeat)
+            ref = best["hypre"] if "hypre" in best else None
             for name in args.seq_solvers:
-                lag = name == "hypre-lagged"
-                opts = REFERENCE_LAGGED[name] if lag else SOLVERS[name]
-                r = run_sequence(problem, args.n, args.contrast, pr, mats, name, opts, args.rtol, args.max_it, lag=lag)
-                if name == "hypre":
-                    ref = r["total"]
-                ratio = r["total"] / ref if ref else np.nan
+                r = best[name]
+                ratio = r["total"] / ref["total"] if ref else np.nan
+                ratio_cpu = r["cpu"] / ref["cpu"] if ref else np.nan
                 PETSc.Sys.Print(f"{name:28s} {r['its_mean']:9.1f} {r['its_max']:8d} {r['fails']:5d} "
-                                f"{r['total']:8.3f} {ratio:6.2f}")
+                                f"{r['total']:8.3f} {ratio:6.2f} {r['cpu']:8.3f} {ratio_cpu:6.2f}")
                 results.append(dict(problem=problem, N=N, ranks=comm.size, solver=name, mode="sequence",
-                                    ratio=ratio, **r))
+                                    ratio=ratio, ratio_cpu=ratio_cpu, **r))
+            PETSc.Sys.Print(f"load average {_load()}")
             for A, b in mats:
                 A.destroy()
                 b.destroy()

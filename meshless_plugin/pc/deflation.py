@@ -27,7 +27,7 @@ from petsc4py import PETSc
 
 from .._mpi import raise_collectively
 from .base import PCBase
-from .coarse import check_coarse_solver, create_coarse_solver, galerkin_coarse_operator
+from .coarse import check_coarse_solver, create_coarse_solver
 from .spaces import (
     check_full_rank,
     levelset_vectors,
@@ -162,13 +162,23 @@ class DeflationPC(PCBase):
       MUMPS in parallel);
     - ``reuse_inner`` (false): keep the inner PC of the first set-up when the operator values
       change (lagged inner set-up for a sequence of solves; ``E`` is always rebuilt);
-    - ``rank_tol`` (1e-10): a space with numerically dependent columns is an error.
+    - ``rank_tol`` (1e-10): a space with numerically dependent columns is an error;
+    - over a sequence of matrices: ``inner_lag`` (1: set the inner PC up for every matrix; k: every
+      k-th; 0: the first only, as ``reuse_inner``), ``inner_copy`` (default: on for GAMG; the inner
+      PC works on a private copy of the operator, refilled per matrix, so that
+      ``-deflation_pc_gamg_reuse_interpolation`` keeps its prolongators even when every solve
+      passes a new Mat);
+    - ``symmetric``: use ``A Z`` for ``A^T Z`` (default: ``MatIsSymmetricKnown``, else checked once
+      on ``Z``: ``||A^T Z - A Z|| <= 1e-12 ||A Z||``).
+
+    The application makes no product with ``A``: ``Z^T A t = (A^T Z)^T t``, with ``A Z`` (and
+    ``A^T Z``) of the preconditioning matrix, which is also the one ``E`` is built from.
 
     A second set-up with an unchanged pattern keeps ``Z`` and refills ``E`` and ``AZ`` in place.
     """
 
     _prefix = "deflation_"
-    _owned = ("_Z", "_AZ", "_E", "_coarse", "_inner", "_cv", "_cv2", "_w", "_t")
+    _owned = ("_Z", "_AZ", "_E", "_coarse", "_inner", "_cv", "_cv2", "_w", "_t", "_Ain", "_AtZ", "_cv3")
 
     def __init__(self, Z: PETSc.Mat | None = None, **appctx: Any) -> None:
         super().__init__(Z=Z, **appctx)
@@ -210,6 +220,10 @@ class DeflationPC(PCBase):
             None if self.variant in VARIANTS else f"unknown deflation variant {self.variant!r}: use {VARIANTS}",
         )
         self.reuse_inner = o.getBool("reuse_inner", False)
+        # lagged inner set-up: rebuild the inner PC every ``inner_lag`` set-ups (0: first only)
+        self.inner_lag = o.getInt("inner_lag", 0 if self.reuse_inner else 1)
+        self.inner_builds = 0
+        self._Ain = None
         Z = self._space(pc, A)
         if Z.getType() in ("seqdense", "mpidense"):
             Zd = Z
@@ -220,6 +234,8 @@ class DeflationPC(PCBase):
         self._inner.incrementTabLevel(1, parent=pc)
         self._inner.setOptionsPrefix(prefix)
         self._inner.setOperators(A, P_mat)
+        self.inner_builds = 1
+        self._since_inner = 0
         if self.variant == "petsc":
             self._inner.setType("deflation")
             self._inner.setDeflationSpace(Z, False)
@@ -230,23 +246,65 @@ class DeflationPC(PCBase):
             return
         self._inner.setType("sor")
         self._inner.setFromOptions()
+        if o.getBool("inner_copy", self._inner.getType() == "gamg"):
+            # the inner PC keeps its own copy of the operator, refilled on update, so that a PC
+            # which can reuse its set-up on the same matrix (GAMG: -pc_gamg_reuse_interpolation)
+            # sees one matrix with one nonzero pattern through the whole sequence
+            self._Ain = P_mat.copy()
+            self._inner.setOperators(self._Ain, self._Ain)
         self._inner.setUp()
-        self._E = galerkin_coarse_operator(P_mat, Z)  # Eq. (5.16)
         self._AZ = P_mat.matMult(Z)
+        self._E = Z.transposeMatMult(self._AZ)  # E = Z^T (A Z), Eq. (5.16)
+        # Z^T A t = (A^T Z)^T t replaces a product with A in every application; A^T Z = A Z when
+        # A is symmetric on the span of Z (checked once here, or -deflation_symmetric)
+        known, flag = P_mat.isSymmetricKnown()
+        if o.hasName("symmetric") or known:
+            self.symmetric = o.getBool("symmetric", bool(flag))
+            self._AtZ = None if self.symmetric else P_mat.transposeMatMult(Z)
+        else:
+            self._AtZ = P_mat.transposeMatMult(Z)
+            diff = self._AtZ.copy()
+            diff.axpy(-1.0, self._AZ, PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            self.symmetric = bool(diff.norm(PETSc.NormType.FROBENIUS)
+                                  <= 1e-12 * self._AZ.norm(PETSc.NormType.FROBENIUS))
+            diff.destroy()
+            if self.symmetric:
+                self._AtZ.destroy()
+                self._AtZ = None
         self._coarse = create_coarse_solver(self._E, prefix + "coarse_", parent=pc)
         check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
         self._cv, self._cv2 = self._E.createVecs()
+        self._cv3 = self._cv.duplicate()
         self._w, self._t = P_mat.createVecs()
+
+    def _update_inner(self, pc: PETSc.PC, A: PETSc.Mat, P_mat: PETSc.Mat) -> None:
+        """Set the inner PC up again every ``inner_lag`` set-ups (0: never); in between it is lagged."""
+        self._since_inner += 1
+        if self.variant == "petsc" or (self.inner_lag > 0 and self._since_inner >= self.inner_lag):
+            self._inner.setReusePreconditioner(False)
+            if self._Ain is not None:  # same Mat object, same nonzero state: GAMG reuses its P
+                P_mat.copy(self._Ain, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+                self._inner.setOperators(self._Ain, self._Ain)
+            else:
+                self._inner.setOperators(A, P_mat)
+            self._inner.setUp()
+            self.inner_builds += 1
+            self._since_inner = 0
+        else:
+            # lagged: PCApply would set the inner PC up again when the values of its matrix change
+            # in place (a simulator refilling one matrix), unless told to reuse it
+            self._inner.setReusePreconditioner(True)
 
     def update(self, pc: PETSc.PC) -> None:
         A, P_mat = pc.getOperators()
-        if not self.reuse_inner:
-            self._inner.setOperators(A, P_mat)
-            self._inner.setUp()
+        self._update_inner(pc, A, P_mat)
         if self.variant == "petsc":
             return
-        galerkin_coarse_operator(P_mat, self._Z, E=self._E)
         P_mat.matMult(self._Z, result=self._AZ)
+        self._Z.transposeMatMult(self._AZ, result=self._E)
+        self._E.stateIncrease()  # the coarse LU is refactorised
+        if self._AtZ is not None:
+            P_mat.transposeMatMult(self._Z, result=self._AtZ)
         self._coarse.setOperators(self._E)
         check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
 
@@ -264,13 +322,15 @@ class DeflationPC(PCBase):
         if self.variant == "petsc":
             self._inner.apply(x, y)
             return
-        A, _ = pc.getOperators()
         w, t = self._w, self._t
+        AtZ = self._AtZ if self._AtZ is not None else self._AZ
+        zx, c, ztat = self._cv3, self._cv2, self._cv
         if self.variant == "adef2":
             self._inner.apply(x, t)  # M^{-1} r
-            A.mult(t, w)
-            w.aypx(-1.0, x)  # r - A M^{-1} r
-            c = self._Q(w)
+            self._Z.multTranspose(x, zx)
+            AtZ.multTranspose(t, ztat)
+            ztat.aypx(-1.0, zx)  # Z^T (r - A M^{-1} r)
+            self._coarse.solve(ztat, c)
             self._Z.multAdd(c, t, y)  # y = M^{-1} r + Q(r - A M^{-1} r)
         elif self.variant == "adef1":
             c = self._Q(x)
@@ -278,14 +338,15 @@ class DeflationPC(PCBase):
             w.aypx(-1.0, x)  # P_2 r, Eq. (5.20)
             self._inner.apply(w, t)
             self._Z.multAdd(c, t, y)  # M^{-1} P_2 r + Q r
-        else:  # bnn
-            c = self._Q(x)
+        else:  # bnn: one product with Z, Z^T, A Z and (A Z)^T each, no product with A
+            self._Z.multTranspose(x, zx)  # Z^T r
+            self._coarse.solve(zx, c)
             self._AZ.mult(c, w)
             w.aypx(-1.0, x)  # P_2 r
-            self._inner.apply(w, t)  # M^{-1} P_2 r
-            A.mult(t, w)
-            w.aypx(-1.0, x)  # r - A t
-            c = self._Q(w)
+            self._inner.apply(w, t)  # t = M^{-1} P_2 r
+            AtZ.multTranspose(t, ztat)
+            ztat.aypx(-1.0, zx)  # Z^T (r - A t)
+            self._coarse.solve(ztat, c)
             self._Z.multAdd(c, t, y)  # t + Q(r - A t) = P_1 t + Q r, Eq. (5.18)
 
     def applyTranspose(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:

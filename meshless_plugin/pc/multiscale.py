@@ -63,6 +63,8 @@ class MultiscalePC(PCBase):
     - prolongation: ``order`` (1: Eq. (5.33); 0: Eq. (5.32)), ``h_factor`` (1.0: ``h_C`` in coarse
       spacings), ``kernel`` (``cubic``), ``transfer`` (``I``..``VII`` of (5.38), default ``I``),
       ``smooth_basis`` (MsRSB iterations (5.25)-(5.27), default 0), ``omega`` (2/3);
+      for the options with ``W^R``: ``h_fine`` (``h_F``), ``restriction_order`` (0: (5.35), 1:
+      the first-order (5.36)-(5.37));
     - smoothing: ``pre_smooth`` / ``post_smooth`` (1 / 1 sweeps), smoother PC ``pc_type``
       (default ``sor``; e.g. ``-ms_pc_type ilu -ms_pc_factor_levels 1``);
     - coarse solver: ``coarse_ksp_type``, ``coarse_pc_type`` (``preonly``/``lu``, MUMPS in
@@ -102,7 +104,8 @@ class MultiscalePC(PCBase):
             if option.upper() != "I":
                 hf = o.getReal("h_fine", 0.0) or 1.2 * coarse_spacing(X)
                 hf = max(hf, 0.5 * coarse_spacing(np.asarray(Y, float)))
-                Wr = build_restriction(X, np.asarray(Y, float), comm, h=hf, kernel=kernel)
+                Wr = build_restriction(X, np.asarray(Y, float), comm, h=hf, kernel=kernel,
+                                       order=o.getInt("restriction_order", 0))  # (5.35) or (5.36)
         nsm = o.getInt("smooth_basis", 0)
         if nsm > 0:
             Ps = restriction_smoothed_basis(A, P0, nsm, o.getReal("omega", 2.0 / 3.0))  # (5.25)-(5.27)

@@ -8,7 +8,8 @@ small public function:
   :func:`subdomain_coarse_points`; a partition of the fine points: :func:`partition_points`;
 - kernel weights ``V_J W(r_I - xi_J, h)``: :func:`meshless_weights`;
 - prolongation ``W^P`` (zeroth order (5.32), first order (5.33)-(5.34)): :func:`build_prolongation`;
-- restriction ``W^R`` (5.35): :func:`build_restriction`;
+- restriction ``W^R`` (zeroth order (5.35), first order (5.36)-(5.37)): :func:`build_restriction`,
+  with the corrected gradient on the fine points :func:`fine_gradient`;
 - normalised forms and the options (I)-(VII) of (5.38): :func:`normalised_transfer`,
   :func:`transfer_pair`.
 
@@ -48,6 +49,7 @@ __all__ = [
     "coarse_spacing",
     "meshless_weights",
     "coarse_gradient",
+    "fine_gradient",
     "build_prolongation",
     "build_restriction",
     "normalised_transfer",
@@ -284,6 +286,56 @@ def coarse_gradient(Y: npt.NDArray[np.float64], h: float, *, kernel: str = "cubi
     return [sp.csr_matrix(sum(sp.diags(Linv[:, a, b]) @ raw[b] for b in range(dim))) for a in range(dim)]
 
 
+def fine_gradient(
+    X: npt.NDArray[np.float64], comm: Any = None, *, h: float, kernel: str = "cubic"
+) -> list[PETSc.Mat]:
+    r"""Corrected SPH gradient on the distributed fine points, the :math:`\nabla^*` of Eq. (5.37).
+
+    Returns ``dim`` ``N_F x N_F`` MPIAIJ matrices ``G_a`` (rows split like ``X``) with
+    :math:`(\nabla^* p)_a(\xi_J) = \sum_K (G_a)_{JK} p_K`,
+    :math:`\nabla^* p_J = L_J^{-1}\sum_K (p_K - p_J)\nabla_J W_{JK}`,
+    :math:`L_J = \sum_K \nabla_J W_{JK}\otimes(\xi_K - \xi_J)`: exact for linear ``p`` (unit
+    volumes; the correction ``L_J`` makes the result independent of them for linear fields).
+    Every rank gathers all fine coordinates to find its neighbours (fine for ~1e6 points).
+
+    Examples
+    --------
+    >>> X = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0), indexing="ij"), -1).reshape(-1, 2)
+    >>> G = fine_gradient(X, h=1.5)
+    >>> p, g = PETSc.Vec().createWithArray(3.0 * X[:, 0] - X[:, 1]), PETSc.Vec().createSeq(36)
+    >>> G[1].mult(p, g)
+    >>> bool(np.allclose(g.getArray(), -1.0))
+    True
+    """
+    comm = _comm(comm)
+    X = np.atleast_2d(np.asarray(X, float))
+    n, dim = X.shape
+    Xall = np.concatenate(comm.allgather(X)) if comm.size > 1 else X
+    offset = int(comm.exscan(n) or 0) if comm.size > 1 else 0
+    N = Xall.shape[0]
+    k = get_kernel(kernel)
+    res = cKDTree(X).sparse_distance_matrix(cKDTree(Xall), k.support * h, output_type="ndarray")
+    i, j = res["i"], res["j"]
+    keep = j != i + offset
+    i, j = i[keep], j[keep]
+    gw = k.grad_W(X[i] - Xall[j], h)  # grad_J W(xi_J - xi_K), J owned
+    L = np.zeros((n, dim, dim))
+    np.add.at(L, i, gw[:, :, None] * (Xall[j] - X[i])[:, None, :])
+    Linv = np.linalg.pinv(L)
+    diag_cols = offset + np.arange(n)
+    raw = []
+    for a in range(dim):
+        M = sp.csr_matrix((gw[:, a], (i, j)), shape=(n, N))
+        rs = np.asarray(M.sum(axis=1)).ravel()
+        raw.append((M - sp.csr_matrix((rs, (np.arange(n), diag_cols)), shape=(n, N))).tocsr())
+    out = []
+    for a in range(dim):
+        Ga = sp.csr_matrix(sum(sp.diags(Linv[:, a, b]) @ raw[b] for b in range(dim)))
+        Ga.eliminate_zeros()
+        out.append(mat_from_local_csr(Ga, N, comm))
+    return out
+
+
 def _default_h(Y: npt.NDArray[np.float64], h: float | None, h_factor: float) -> float:
     return float(h) if h is not None else h_factor * coarse_spacing(Y)
 
@@ -352,13 +404,21 @@ def build_restriction(
     kernel: str = "cubic",
     volumes: npt.NDArray[np.float64] | float = 1.0,
     normalise: bool = True,
+    order: int = 0,
 ) -> PETSc.Mat:
-    r"""Meshless restriction ``W^R: S_F -> S_C`` (``N_C x N_F``), Eq. (5.35).
+    r"""Meshless restriction ``W^R: S_F -> S_C`` (``N_C x N_F``), Eq. (5.35) or (5.36)-(5.37).
 
     :math:`p_C(X_J) = \sum_I V_I W(X_J - \xi_I, h_F) p_F(\xi_I)` with fine volumes ``V_I``
     (``volumes``) and fine smoothing length ``h``; with ``normalise`` every row is divided by its
     sum (a weighted average, exact for constants). Coarse points whose support contains no fine
     point are an error.
+
+    ``order=1`` is the first-order consistent restriction (5.36)-(5.37), a Taylor expansion about
+    each fine point with the corrected fine gradient ``G`` (:func:`fine_gradient`):
+    :math:`p_C(X_J) = \sum_I \phi_{JI}[p_I + (X_J - \xi_I)\cdot\nabla^* p_I]`, i.e.
+    ``R^T = Phi^T + sum_a G_a^T (Phi^T diag(X_a) - diag(xi_a) Phi^T)``. With normalised weights it is exact for linear ``p_F``. (The printed
+    (5.36) has ``xi_J . G_2``; by analogy with (5.33)-(5.34) it must be ``xi_J . G_1``, which is
+    what is implemented.)
     """
     comm = _comm(comm)
     X = np.atleast_2d(np.asarray(X, float))
@@ -378,9 +438,19 @@ def build_restriction(
         None if np.all(cs > 0) else f"{int((cs <= 0).sum())} coarse points see no fine point within "
         f"{k.support}h_F (h_F = {h:g}); increase h",
     )
-    if normalise:
+    if normalise or order == 1:
         RT = RT @ sp.diags(1.0 / cs)
     RTm = mat_from_local_csr(RT, Y.shape[0], comm)
+    if order == 1:  # Eq. (5.36)-(5.37)
+        for a, Ga in enumerate(fine_gradient(X, comm, h=h, kernel=kernel)):
+            Ma = sp.csr_matrix(RT @ sp.diags(Y[:, a]) - sp.diags(X[:, a]) @ RT)
+            Mm = mat_from_local_csr(Ma, Y.shape[0], comm)
+            GtM = Ga.transposeMatMult(Mm)
+            RTm.axpy(1.0, GtM, PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            for o in (Ga, Mm, GtM):
+                o.destroy()
+    elif order != 0:
+        raise ValueError(f"order must be 0 or 1, got {order}")
     R = transpose(RTm)
     RTm.destroy()
     return R

@@ -20,8 +20,8 @@ def bench():
 
 def test_bench_single_and_sequence(bench):
     pr = create_islands_problem(32, 1e6, n_per_side=4)
-    for name in ("hypre", "defl-physics+hypre", "msmbm-ilu"):
-        r = bench.run_one(pr, name, bench.SOLVERS[name], 1e-8, 300, repeat=1)
+    for name in ("hypre", "defl-physics+hypre", "defl-physics+gamg-sa-reuse", "msmbm-ilu"):
+        r = bench._run_once(pr, name, bench.SOLVERS[name], 1e-8, 300)
         assert r["reason"] > 0 and r["its"] <= (15 if "hypre" in name else 150), (name, r)
     import numpy as np
     from mpi4py import MPI
@@ -31,8 +31,9 @@ def test_bench_single_and_sequence(bench):
     for m in impes_mobility_sequence(allx[:, None], 3, length=10.0):
         q = create_islands_problem(32, 1e6, n_per_side=4, mobility=m)
         mats.append((q.A, q.b))
-    r = bench.run_sequence("islands", 32, 1e6, pr, mats, "msmbm-ilu", bench.SOLVERS["msmbm-ilu"], 1e-8, 300)
-    assert r["fails"] == 0
+    for name in ("msmbm-ilu", "gamg-sa-reuse", "defl-physics+gamg-sa-reuse"):
+        r = bench.run_sequence("islands", 32, 1e6, pr, mats, name, bench.SOLVERS[name], 1e-8, 300)
+        assert r["fails"] == 0, (name, r)
     for A, b in mats:
         A.destroy()
         b.destroy()

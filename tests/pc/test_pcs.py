@@ -1,6 +1,5 @@
 """The Python PCs: options-database and setPythonContext usage, reuse, failures, memory."""
 
-import gc
 
 import numpy as np
 import pytest
@@ -215,12 +214,14 @@ def test_transpose_application(islands):
             o.destroy()
 
 
-@pytest.mark.serial_only
-@pytest.mark.skipif(comm.size > 1, reason="under mpirun the PC outlives ksp.destroy() in this test "
-                    "(not understood yet; a stand-alone script releases it), see docs/preconditioners.md")
 @pytest.mark.parametrize("cls", [DeflationPC, MultiscalePC, ADMMSPC, CPRPC])
 def test_refcount(islands, cls):
-    """Destroying the KSP releases every reference the PC took on the operator."""
+    """Destroying the KSP and the PC releases every reference the PC took on the operator.
+
+    The PC is destroyed explicitly: petsc4py defers the destruction of objects on a parallel
+    communicator that are garbage collected (until ``PETSc.garbage_cleanup``), which under
+    ``mpirun`` looked like a leak when the test relied on ``del pc``.
+    """
     if cls is CPRPC:
         A = block_system(islands)
     else:
@@ -234,8 +235,7 @@ def test_refcount(islands, cls):
     ksp.setUp()
     assert A.getRefCount() > before
     ksp.destroy()
-    del pc
-    gc.collect()
+    pc.destroy()  # collective, as every PETSc destroy
     assert A.getRefCount() == before
     if cls is CPRPC:
         A.destroy()
@@ -291,3 +291,22 @@ def test_cpr_with_msmbm_pressure_stage():
     A.destroy()
     b.destroy()
     islands.destroy()
+
+
+def test_msmbm_first_order_restriction_option(islands):
+    """``-ms_restriction_order 1`` puts the first-order restriction (5.36)-(5.37) into MsMBM with a
+    transfer option that uses ``W^R`` (III: ``P = W^P``, ``R = W^R``); GMRES converges with both."""
+    R = {}
+    for order in (0, 1):
+        opts = {**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_transfer": "III",
+                "ms_restriction_order": order}
+        ksp, x, its, reason = solve(islands.A, islands.b, opts, data=data_of(islands), ksp_type="gmres",
+                                    prefix=f"ro{order}_")
+        assert reason > 0 and its <= 250, (order, its, reason)
+        R[order] = ksp.getPC().getPythonContext()._R.copy()
+        ksp.destroy()
+        x.destroy()
+    R[1].axpy(-1.0, R[0], PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+    assert R[1].norm() > 1e-6 * R[0].norm()
+    for M in R.values():
+        M.destroy()

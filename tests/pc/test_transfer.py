@@ -74,6 +74,32 @@ def test_restriction_normalised_average():
         o.destroy()
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_first_order_restriction_reproduces_linear(dim):
+    """Eqs. (5.36)-(5.37): the first-order restriction is exact for a linear fine pressure, also at
+    coarse points near the boundary, where the zeroth-order average (5.35) is not."""
+    n = 10 if dim == 3 else 24
+    X = fine_points(n, dim)
+    Y = lattice_coarse_points(X, 3**dim, comm)
+    Y[0] = 0.02  # a coarse point close to the corner: one-sided fine support
+    g = np.arange(1, dim + 1.0)
+    h = 2.1 / n
+    errs = {}
+    for order in (0, 1):
+        R = build_restriction(X, Y, comm, h=h, order=order)
+        x = R.createVecRight()
+        x.setArray(X @ g + 0.5)
+        y = R.createVecLeft()
+        R.mult(x, y)
+        c0, c1 = y.getOwnershipRange()
+        errs[order] = comm.allreduce(float(np.abs(y.getArray() - (Y[c0:c1] @ g + 0.5)).max(initial=0.0)),
+                                     op=MPI.MAX)
+        for o in (R, x, y):
+            o.destroy()
+    assert errs[1] < 1e-10
+    assert errs[0] > 1e-3
+
+
 def test_prolongation_fails_collectively_when_h_too_small():
     X = fine_points()
     Y = lattice_coarse_points(X, (2, 2), comm)

@@ -1,0 +1,189 @@
+"""DeflationPC over a sequence of matrices: lagged and reused inner set-up, the cheap application."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from meshless_plugin.pc import DeflationPC, physics_vectors
+from meshless_plugin.pc.testproblems import create_islands_problem, impes_mobility_sequence, mat_from_local_csr
+from meshless_plugin.pc.transfer import local_csr
+
+comm = MPI.COMM_WORLD
+
+
+@pytest.fixture(scope="module")
+def sequence():
+    """Three 32 x 32 islands matrices (contrast 1e6) along a moving water front, same pattern."""
+    pr = create_islands_problem(32, 1e6, comm)
+    allx = np.concatenate(comm.allgather(pr.coordinates[:, 0]))
+    r0 = pr.A.getOwnershipRange()[0]
+    nloc = pr.A.getLocalSize()[0]
+    mobs = impes_mobility_sequence(allx[:, None], 6, length=float(allx.max()))[1:4]
+    seq = [create_islands_problem(32, 1e6, comm, mobility=m) for m in mobs]
+    assert all(q.A.getOwnershipRange()[0] == r0 and q.A.getLocalSize()[0] == nloc for q in seq)
+    yield pr, seq
+    pr.destroy()
+    for q in seq:
+        q.destroy()
+
+
+def _ksp(A, ctx, options, prefix):
+    opts = PETSc.Options()
+    for k, v in options.items():
+        opts[prefix + k] = v
+    ksp = PETSc.KSP().create(comm=A.getComm())
+    ksp.setOptionsPrefix(prefix)
+    ksp.setType("cg")
+    ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+    ksp.setTolerances(rtol=1e-8, max_it=300)
+    pc = ksp.getPC()
+    pc.setType("python")
+    pc.setPythonContext(ctx)
+    ksp.setFromOptions()
+    return ksp, lambda: [opts.delValue(prefix + k) for k in options]
+
+
+def _explicit(ctx, A, x, variant):
+    """The deflated operator written with products with ``A`` (Eqs. (5.18), (5.20), (5.23))."""
+    Z, E = ctx._Z, ctx._E
+    cz, cy = E.createVecs()
+
+    def Q(r, out):
+        Z.multTranspose(r, cz)
+        ctx._coarse.solve(cz, cy)
+        Z.mult(cy, out)
+
+    q, w, t, y = x.duplicate(), x.duplicate(), x.duplicate(), x.duplicate()
+    if variant == "bnn":
+        Q(x, q)
+        A.mult(q, w)
+        w.aypx(-1.0, x)  # P_2 x
+        ctx._inner.apply(w, t)
+    else:  # adef2
+        ctx._inner.apply(x, t)
+    A.mult(t, w)
+    w.aypx(-1.0, x)
+    Q(w, y)
+    y.axpy(1.0, t)
+    for v in (q, w, t, cz, cy):
+        v.destroy()
+    return y
+
+
+@pytest.mark.parametrize("variant", ["bnn", "adef2"])
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_application_without_products_with_A(sequence, variant, symmetric):
+    """``apply`` uses ``(A^T Z)^T t`` for ``Z^T A t``: the same as the explicit formula, also when
+    ``A`` is not symmetric (then ``A^T Z`` is formed and kept). The TPFA matrix says it is
+    symmetric (``MAT_SYMMETRIC``); the perturbed one says it is not."""
+    pr, _ = sequence
+    A = pr.A.copy()
+    if not symmetric:  # an upwind-like perturbation: A no longer symmetric
+        r0, r1 = A.getOwnershipRange()
+        N = A.getSize()[0]
+        d = A.getDiagonal().getArray().copy()
+        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+        A.setOption(PETSc.Mat.Option.SYMMETRY_ETERNAL, False)
+        A.setOption(PETSc.Mat.Option.SYMMETRIC, False)
+        for i in range(r0, r1):
+            if i + 1 < N:
+                A.setValue(i, i + 1, -1e-3 * abs(d[i - r0]), addv=PETSc.InsertMode.ADD_VALUES)
+        A.assemble()
+    Z = physics_vectors(pr.labels, comm)
+    ctx = DeflationPC(Z=Z, variant=variant)
+    ksp, clean = _ksp(A, ctx, {"deflation_pc_type": "jacobi"}, f"ap{variant}{int(symmetric)}_")
+    ksp.setOperators(A)
+    ksp.setUp()
+    assert ctx.symmetric is symmetric
+    x = A.createVecLeft()
+    x.setArray(np.random.default_rng(comm.rank).random(x.getLocalSize()))
+    y = x.duplicate()
+    ksp.getPC().apply(x, y)
+    ref = _explicit(ctx, A, x, variant)
+    ref.axpy(-1.0, y)
+    assert ref.norm() <= 1e-10 * y.norm()
+    clean()
+    for o in (ksp, A, Z, x, y, ref):
+        o.destroy()
+
+
+@pytest.mark.parametrize("in_place", [False, True])
+@pytest.mark.parametrize("lag, builds", [(1, 4), (2, 2), (0, 1)])
+def test_inner_lag(sequence, lag, builds, in_place):
+    """``-deflation_inner_lag k`` sets the inner PC up on every k-th matrix only (0: the first),
+    also when the caller refills one matrix in place (then PCApply would otherwise redo the inner
+    set-up); every solve converges and ``E = Z^T A Z`` follows the current matrix."""
+    pr, seq = sequence
+    ctx = DeflationPC(labels=pr.labels)
+    ksp, clean = _ksp(pr.A, ctx, {"deflation_space": "physics", "deflation_pc_type": "hypre",
+                                  "deflation_inner_lag": lag}, f"lag{lag}{int(in_place)}_")
+    x = pr.b.duplicate()
+    B = pr.A.copy()
+    u, v, v0 = pr.b.duplicate(), pr.b.duplicate(), None
+    u.setArray(np.random.default_rng(comm.rank).random(u.getLocalSize()))
+    for Ak in [pr.A] + [q.A for q in seq]:
+        if in_place:
+            Ak.copy(B, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            A = B
+        else:
+            A = Ak
+        ksp.setOperators(A)
+        ksp.solve(pr.b, x)
+        ctx._inner.apply(u, v)  # M^{-1} u: unchanged while the inner PC is lagged
+        if v0 is None or ctx._since_inner == 0:
+            v0 = v.copy()
+        else:
+            assert v.equal(v0), "the lagged inner PC was set up again"
+        assert ksp.getConvergedReason() > 0
+        # the coarse matrix is that of the current operator
+        E = A.PtAP(ctx._Z)
+        E.axpy(-1.0, ctx._E)
+        assert E.norm() <= 1e-12 * ctx._E.norm()
+        E.destroy()
+    assert ctx.inner_builds == builds and ctx.space_builds == 1 and ctx.setup_count == 4
+    clean()
+    for o in (ksp, x, B, u, v, v0):
+        o.destroy()
+
+
+def test_inner_gamg_reuses_its_hierarchy(sequence):
+    """With GAMG as inner PC the PC keeps a private copy of the operator, refilled per matrix, so
+    ``-pc_gamg_reuse_interpolation`` sees one matrix with one pattern although the caller passes a
+    new Mat each time; the copy holds the current values."""
+    pr, seq = sequence
+    ctx = DeflationPC(labels=pr.labels)
+    ksp, clean = _ksp(pr.A, ctx, {"deflation_space": "physics", "deflation_pc_type": "gamg",
+                                  "deflation_pc_gamg_threshold": 0.05,
+                                  "deflation_pc_gamg_reuse_interpolation": 1}, "gre_")
+    x = pr.b.duplicate()
+    for q in seq:
+        ksp.setOperators(q.A)
+        ksp.solve(q.b, x)
+        assert ksp.getConvergedReason() > 0 and ksp.getIterationNumber() <= 40
+        Ain, _ = ctx._inner.getOperators()
+        assert Ain.handle == ctx._Ain.handle and Ain.handle != q.A.handle
+        D = Ain.copy()
+        D.axpy(-1.0, q.A, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        assert D.norm() == 0.0
+        D.destroy()
+    assert ctx.inner_builds == len(seq)
+    clean()
+    ksp.destroy()
+    x.destroy()
+
+
+def test_symmetry_detected_when_not_declared(sequence):
+    """Without ``MAT_SYMMETRIC`` the PC checks ``A^T Z == A Z`` once and then uses ``A Z`` only."""
+    pr, _ = sequence
+    A = mat_from_local_csr(local_csr(pr.A), pr.A.getSize()[1], comm)  # same values, no flags
+    Z = physics_vectors(pr.labels, comm)
+    ctx = DeflationPC(Z=Z)
+    ksp, clean = _ksp(A, ctx, {"deflation_pc_type": "jacobi"}, "symdet_")
+    ksp.setOperators(A)
+    ksp.setUp()
+    assert A.isSymmetricKnown()[0] is False
+    assert ctx.symmetric is True and ctx._AtZ is None
+    clean()
+    for o in (ksp, A, Z):
+        o.destroy()
