@@ -20,7 +20,10 @@ stress that enters the momentum equation is ``(1-omega)(1-alpha) S'`` and, in te
 
 Heating, Eq. (3.23) in the adiabatic limit (``div q = 0``) without the thermo-elastic term:
 ``rho c_v dT/dt = d_M + d_F``, ``d_M = S : eps_p_dot``, ``d_F = Lambda_omega omega_dot^2 +
-Lambda_alpha alpha_dot^2``. Macrofracture, Eq. (3.38): ``D = int (d_M + d_F) / rho dt >= D_*``.
+Lambda_alpha alpha_dot^2``. With the scheme option ``av_heating`` the artificial-viscosity work
+(2.58)-(2.61) per unit mass is added to ``c_v dT/dt`` as well (shock heating; in
+:func:`~meshless_plugin.impact.terms.stress_update`). Macrofracture, Eq. (3.38):
+``D = int (d_M + d_F) / rho dt >= D_*``, without the viscous work.
 
 References
 ----------

@@ -33,6 +33,8 @@ class TLSPHScheme:
     ``alpha_pi`` (0.0) artificial viscosity (2.59)-(2.60); ``hourglass`` (0.05) Ganzenmueller
     coefficient; ``return_order`` (1 or 2) radial return (3.42)-(3.45) or (3.46)-(3.49);
     ``damage``, ``heating``, ``fracture`` (False) physics of (3.34), (3.23), (3.38);
+    ``av_heating`` (False) with ``heating``, the artificial-viscosity work (2.58)-(2.61) per
+    unit mass also heats, ``dT/dt += pw_av / (rho c_v)`` (not in ``D`` of (3.38));
     ``contact_stiffness`` (2.0), ``contact_every`` (5); ``cfl`` (0.3) factor on (2.62)-(2.63);
     ``specialised`` (True) step over the compact pair list with the plane-strain passes of
     :mod:`~meshless_plugin.impact.passes2d` (about twice as fast in 2D) and, in 3D, the
@@ -95,8 +97,8 @@ class TLSPHScheme:
     _defaults: dict[str, Any] = {
         "kernel": "cubic", "h_factor": 1.3, "corrected": True, "alpha_q": 0.2, "beta_q": 1.0,
         "alpha_pi": 0.0, "hourglass": 0.05, "return_order": 1, "damage": False,
-        "heating": False, "fracture": False, "contact_stiffness": 2.0, "contact_every": 5,
-        "cfl": 0.3, "specialised": True, "axisymmetric": False,
+        "heating": False, "av_heating": False, "fracture": False, "contact_stiffness": 2.0,
+        "contact_every": 5, "cfl": 0.3, "specialised": True, "axisymmetric": False,
     }
 
     def __init__(self, **kw: Any) -> None:
@@ -121,6 +123,9 @@ class TLSPHScheme:
         if "axisymmetric" in kw and not isinstance(kw["axisymmetric"], bool):
             raise ValueError(f"TLSPHScheme: axisymmetric must be true or false, "
                              f"got {kw['axisymmetric']!r}")
+        if "av_heating" in kw and not isinstance(kw["av_heating"], bool):
+            raise ValueError(f"TLSPHScheme: av_heating must be true or false, "
+                             f"got {kw['av_heating']!r}")
         for key in ("h_factor", "cfl"):
             if key in kw and not float(kw[key]) > 0.0:
                 raise ValueError(f"TLSPHScheme: {key} must be > 0, got {kw[key]!r}")
@@ -194,7 +199,8 @@ class TLSPHScheme:
                                      weight=self.r_axis if axisym else None)
         self.prm = np.array([o["alpha_q"], o["beta_q"], o["alpha_pi"], o["hourglass"],
                              o["return_order"], float(o["damage"]), float(o["heating"]),
-                             float(o["fracture"])])
+                             float(o["fracture"]),
+                             float(bool(o["heating"]) and bool(o["av_heating"]))])
         self.state = st
         self.dt_loc = np.zeros(st.n)
         self.B = np.zeros((st.n, 3, 3))  # P C, formed by the stress pass for the force pass

@@ -66,7 +66,7 @@ _OM0 = _P["omega0"]
 
 #: layout of the scheme parameter vector passed to the passes
 PRM = {"alpha_q": 0, "beta_q": 1, "alpha_pi": 2, "hourglass": 3, "order": 4, "damage": 5,
-       "heating": 6, "fracture": 7}
+       "heating": 6, "fracture": 7, "av_heating": 8}
 
 
 @numba.njit(cache=True, inline="always")
@@ -153,7 +153,9 @@ def stress_update(I, dt, mp, prm, F_old, F_new, Fd, S, p, e, rho, rho0, eps_p, l
     (Eq. (2.44)); trial deviator with the Jaumann rate (3.33) and radial return (3.42)-(3.49);
     damage (3.34) with damaged moduli; Mie-Gruneisen pressure (3.28) solved together with the
     energy equation (2.52) (trapezoidal stress power, exact in ``E`` because ``p`` is affine);
-    artificial viscosity (2.58)-(2.61); heating (3.23); macrofracture (3.38).
+    artificial viscosity (2.58)-(2.61); heating (3.23), optionally (``prm[8]``, ``av_heating``)
+    with the viscous work per unit mass ``pw_av / rho`` as well; macrofracture (3.38), from
+    ``d_M + d_F`` only.
     """
     Fm = tmp[0]
     Fi = tmp[1]
@@ -268,6 +270,8 @@ def stress_update(I, dt, mp, prm, F_old, F_new, Fd, S, p, e, rho, rho0, eps_p, l
             failed_now = True
     if heating:
         T[I] += dt * (dM + dF) / (rho_new * mp[_CV])  # Eq. (3.23), adiabatic
+        if prm[8] != 0.0:  # shock heating: the viscous work (2.58)-(2.61) that enters e (2.52)
+            T[I] += dt * pw_av / (rho_mid * mp[_CV])
     if d_rate.size:
         d_rate[I] = dM + dF
         Dent[I] += dt * (dM + dF) / rho_new  # Eq. (3.38), d_T = 0

@@ -70,3 +70,60 @@ def test_spall_separates_the_target(tmp_path):
     assert 0.3e-3 < fm["failed"]["X_min"][0] and fm["failed"]["X_max"][0] < 2.9e-3
     assert fm["omega"]["max"] > 0.5 and fm["T"]["max"] > TI.T0 + 10.0
     assert fm["D"]["max"] >= TI.D_star
+
+
+def _av_heating_impact(av_heating, n_steps=150):
+    """Aluminium onto titanium at 660 m/s, 2D uniaxial strain, heating only; returns the state
+    history, the temperature and the viscous work per unit mass accumulated from the stresses."""
+    import numpy as np
+
+    from meshless_plugin.impact import LeapfrogIntegrator
+
+    W, dx = 0.2e-3, 0.2e-3 / 3
+    bodies = [create_box_body("flyer", get_material("Al2024-T4"), [-1e-3, 0.0], [0.0, W], dx,
+                              [660.0, 0.0]),
+              create_box_body("target", TI, [0.0, 0.0], [2e-3, W], dx)]
+    sc = TLSPHScheme(h_factor=1.2, heating=True, av_heating=av_heating)
+    st = sc.setup(bodies, 2, [(1, 0.0), (1, W)])
+    it = LeapfrogIntegrator(sc)
+    w_av = np.zeros(st.n)
+    hist = []
+    for _ in range(n_steps):
+        rho_old, t_old = st.rho.copy(), st.t
+        it.step()
+        dt = st.t - t_old
+        rho_mid = 0.5 * (rho_old + st.rho)
+        trD = -(st.rho - rho_old) / (dt * rho_mid)  # d ln J / dt from rho = rho0 / J
+        q = -np.trace(st.sigma, axis1=1, axis2=2) / 3.0 - st.p  # bulk viscosity (2.59)
+        w_av += dt * (-q * trD) / rho_mid
+        hist.append(np.concatenate([st.v[:, 0], st.sigma[:, 0, 0], st.e]))
+    return st, np.array(hist), w_av
+
+
+def test_av_heating_adds_viscous_work_to_temperature_only():
+    """``av_heating``: the temperature also receives the artificial-viscosity work (2.58)-(2.61)
+    over c_v -- strongest just behind the impact plane -- while velocities, stresses, energy
+    and the dissipation integral D of (3.38) are bit-identical (T does not enter the stress)."""
+    import numpy as np
+
+    off, h_off, _ = _av_heating_impact(False)
+    on, h_on, w_av = _av_heating_impact(True)
+    assert np.array_equal(h_off, h_on)
+    assert np.array_equal(off.D, on.D) and np.array_equal(off.d_rate, on.d_rate)
+    cv = np.where(on.mat == on.mat[on.body == 1][0], TI.cv, get_material("Al2024-T4").cv)
+    dT = on.T - off.T
+    near = np.flatnonzero((on.body == 1) & (on.X[:, 0] < 0.2e-3))  # first target layers
+    assert np.all(dT[near] > 5.0)  # shock heating of several kelvin at 660 m/s
+    np.testing.assert_allclose(dT[near], w_av[near] / cv[near], rtol=0.02)
+    # the extra heating peaks at the impact plane (Fig. 3.9): the start-up of the shock there
+    # dissipates far more than the steady front further into the target
+    tg = on.body == 1
+    assert on.X[np.argmax(np.where(tg, dT, -1.0)), 0] < 0.1e-3
+    mid = tg & (np.abs(on.X[:, 0] - 1.0e-3) < 0.2e-3)
+    assert dT[near].min() > 1.5 * dT[mid].max()
+    # with heating off the option costs nothing and allocates nothing
+    st = TLSPHScheme(av_heating=True).setup(
+        [create_box_body("b", TI, [0, 0], [1e-3, 1e-3], 1e-4)], 2)
+    assert st.T.size == 0
+    with pytest.raises(ValueError, match="av_heating"):
+        TLSPHScheme(av_heating="yes")

@@ -42,6 +42,7 @@ def tiny_scene(**kw):
     (("bodies", 1, "material"), "unobtainium", "unobtainium"),
     (("dim",), 4, "dim"),
     (("scheme", "return_order"), 3, "return_order"),
+    (("scheme", "av_heating"), 1, "av_heating"),
 ])
 def test_bad_keys_are_named(path, value, key):
     sc = tiny_scene()
