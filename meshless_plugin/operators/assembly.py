@@ -44,9 +44,12 @@ def _scale_rows(indptr, vals, mask, D):
                 vals[k] *= D
 
 
-def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal, cols=None,
+def scale_dirichlet_rows(comm: Any, indptr, cols, vals, row_kind, dirichlet_diagonal,
                          col_offset: int = 0) -> float:
     """Scale the identity rows of Dirichlet particles in place; returns the factor D.
+
+    Row ``i``'s diagonal entry is the one in column ``col_offset + i`` (``col_offset`` = 0 for a
+    diagonal block in local numbering, the rank's first global row for global columns).
 
     ``dirichlet_diagonal`` is a number, or ``"auto"``: the mean diagonal of the scheme rows, so that
     the Dirichlet rows ``D u_I = D g_I`` are of the size of the others (unpreconditioned or ILU
@@ -57,12 +60,7 @@ def scale_dirichlet_rows(comm: Any, indptr, vals, row_kind, dirichlet_diagonal, 
     if isinstance(dirichlet_diagonal, str):
         if dirichlet_diagonal != "auto":
             raise ValueError(f"dirichlet_diagonal must be a number or 'auto', got {dirichlet_diagonal!r}")
-        if cols is not None:  # the diagonal itself (columns ``col_offset + row``)
-            diag_sum = _row_diagonals(np.asarray(indptr), np.asarray(cols), vals, int(col_offset))
-        else:  # without the columns: the largest entry of each row
-            rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-            diag_sum = np.zeros(len(indptr) - 1)
-            np.maximum.at(diag_sum, rows, vals)
+        diag_sum = _row_diagonals(np.asarray(indptr), np.asarray(cols), vals, int(col_offset))
         sch = kind == 0
         tot = comm.allreduce(float(np.sum(diag_sum[sch])))
         cnt = comm.allreduce(int(np.sum(sch)))

@@ -256,15 +256,14 @@ def _finish(cloud, neighbours, k, scheme, gradient, kind, csr, status, fallback,
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
     tc = time.perf_counter()
     if isinstance(csr, SplitCSR):
-        dscale = scale_dirichlet_rows(comm, csr.indptr_d, csr.vals_d, kind, dirichlet_diagonal,
-                                      cols=csr.cols_d, col_offset=0)
+        dscale = scale_dirichlet_rows(comm, csr.indptr_d, csr.cols_d, csr.vals_d, kind,
+                                      dirichlet_diagonal)
         A = create_aij_split(comm, n, cloud.n_global, csr)
         nnz = csr.nnz
     else:
         indptr, cols, vals = csr
         offset = int(cloud.global_index[0]) if n else 0
-        dscale = scale_dirichlet_rows(comm, indptr, vals, kind, dirichlet_diagonal, cols=cols,
-                                      col_offset=offset)
+        dscale = scale_dirichlet_rows(comm, indptr, cols, vals, kind, dirichlet_diagonal, offset)
         A = create_aij(comm, n, cloud.n_global, indptr, cols, vals)
         nnz = int(cols.size)
     t2 = time.perf_counter()

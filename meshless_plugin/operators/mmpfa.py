@@ -172,7 +172,8 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
                              diagonal_part == "consistent", kind, np.ascontiguousarray(cloud.normal), ip, cols, vals, status, fallback,
                              cols, gvals)
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
-    dscale = scale_dirichlet_rows(comm, ip, vals, kind, dirichlet_diagonal)
+    dscale = scale_dirichlet_rows(comm, ip, cols, vals, kind, dirichlet_diagonal,
+                                  int(cloud.global_index[0]) if n else 0)
     A = create_aij(comm, n, cloud.n_global, ip, cols, vals)
     Ko = Kf.copy()
     if sid == jit.SCHEME_III:

@@ -1,24 +1,12 @@
 """Smallest case of comparisons/isotropic/assembly_benchmark.py."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 from mpi4py import MPI
 
-ROOT = Path(__file__).resolve().parents[2]
 
-
-def _load(name):
-    path = ROOT / "comparisons" / "isotropic" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"_cmp_{name}", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_assembly_benchmark_smallest_case(tmp_path):
-    bench = _load("assembly_benchmark")
+def test_assembly_benchmark_smallest_case(tmp_path, comparison):
+    bench = comparison("isotropic/assembly_benchmark")
     out = tmp_path / f"r{MPI.COMM_WORLD.rank}"
     assert bench.main(["--sizes", "2500", "--repeat", "1", "--out", str(out)]) == 0
     if MPI.COMM_WORLD.rank == 0:

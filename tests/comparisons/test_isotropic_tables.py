@@ -1,26 +1,14 @@
 """Smallest case of comparisons/isotropic/tables.py (Tables 4.1-4.8 and the patch tests)."""
 
 import csv
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
-ROOT = Path(__file__).resolve().parents[2]
 
-
-def _load(name):
-    path = ROOT / "comparisons" / "isotropic" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"_cmp_{name}", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_tables_smallest_case(tmp_path):
-    tables = _load("tables")
+def test_tables_smallest_case(tmp_path, comparison):
+    tables = comparison("isotropic/tables")
     out = tmp_path / f"r{MPI.COMM_WORLD.rank}"
     assert tables.main(["--part", "tables", "--tables", "4.1", "4.8", "--max-dof", "100",
                         "--realisations", "2", "--out", str(out)]) == 0
@@ -35,8 +23,8 @@ def test_tables_smallest_case(tmp_path):
         assert len(data["orders"]) == 7  # 3 schemes x 2 tables + the TPFA column of Table 4.1
 
 
-def test_patch_reproduces_quadratics_in_the_interior():
-    tables = _load("tables")
+def test_patch_reproduces_quadratics_in_the_interior(comparison):
+    tables = comparison("isotropic/tables")
     cloud, lap, exact, _ = tables.patch_laplacian("x**2 + y**2", "m-sph", "standard", n=11, f=1.2)
     X = cloud.x[: cloud.n_owned]
     inner = np.all(np.abs(X - 2.5) < 0.5 - 2.4 * 0.1 - 1e-9, axis=1)
@@ -44,8 +32,8 @@ def test_patch_reproduces_quadratics_in_the_interior():
     assert np.max(np.abs(lap[inner] - exact[inner])) < 1e-8 * np.max(np.abs(exact))
 
 
-def test_fitted_order():
-    tables = _load("tables")
+def test_fitted_order(comparison):
+    tables = comparison("isotropic/tables")
     d = np.array([25, 100, 400, 1600])
     h = 1.0 / (np.sqrt(d) - 1)
     assert abs(tables.fitted_order(d, 3.0 * h ** 2) - 2.0) < 1e-12

@@ -1,26 +1,15 @@
 """Smallest case of comparisons/darcy/spe10_fig413.py (SPE10 against TPFA, faces against mirror)."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 from mpi4py import MPI
 
-ROOT = Path(__file__).resolve().parents[2]
 
-
-def _load(name):
-    path = ROOT / "comparisons" / "darcy" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"_cmp_{name}", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_spe10_fig413_smallest_case(tmp_path_factory):
+def test_spe10_fig413_smallest_case(tmp_path_factory, comparison):
     comm = MPI.COMM_WORLD
     out = Path(comm.bcast(str(tmp_path_factory.mktemp("fig413")) if comm.rank == 0 else None))
-    assert _load("spe10_fig413").main(["--box", "5", "--layer-cells", "8", "--out", str(out)]) == 0
+    assert comparison("darcy/spe10_fig413").main(["--box", "5", "--layer-cells", "8", "--out", str(out)]) == 0
     comm.Barrier()
     rows = json.loads((out / "spe10_fig413.json").read_text())
     assert {r["case"] for r in rows} == {"spe10_layer85_8x8", "spe10_box5"}

@@ -1,23 +1,10 @@
 """comparisons/darcy/tensor_targets.py: the (4.86)/(4.87) targets of Figs. 4.8-4.9 (2D cases)."""
 
-import importlib.util
-from pathlib import Path
-
 from mpi4py import MPI
 
-ROOT = Path(__file__).resolve().parents[2]
 
-
-def _load():
-    path = ROOT / "comparisons" / "darcy" / "tensor_targets.py"
-    spec = importlib.util.spec_from_file_location("_cmp_tensor_targets", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_scheme_iii_reaches_the_thesis_errors_in_2d():
-    mod = _load()
+def test_scheme_iii_reaches_the_thesis_errors_in_2d(comparison):
+    mod = comparison("darcy/tensor_targets")
     rows = mod.run(("aniso_4_86_2d", "hetero_4_87_2d"), methods=("mmpfa", "mpfa-o"), comm=MPI.COMM_WORLD)
     assert len(rows) == 4 and all(r["converged"] for r in rows)
     for r in rows:
