@@ -42,6 +42,22 @@ def _signs(code, k, mirrored):
     return 1.0, 1.0
 
 
+@numba.njit(cache=True, inline="always")
+def _hourglass_pair_2d(X0, X1, sx, sy, J, uI0, uI1, FI00, FI01, FI10, FI11, u, F, c):
+    """Plane-strain hourglass pair force on ``I`` from ``J`` (reference separation ``X``, mirror
+    signs ``sx, sy``, coefficient ``c``), as :func:`~meshless_plugin.impact.terms.hourglass_force`."""
+    dx0 = X0 + sx * u[J, 0] - uI0
+    dx1 = X1 + sy * u[J, 1] - uI1
+    r2 = dx0 * dx0 + dx1 * dx1
+    E0 = sx * X0
+    E1 = sy * X1
+    dI = (FI00 * X0 + FI01 * X1 - dx0) * dx0 + (FI10 * X0 + FI11 * X1 - dx1) * dx1
+    dJ = ((sx * (F[J, 0, 0] * E0 + F[J, 0, 1] * E1) - dx0) * dx0
+          + (sy * (F[J, 1, 0] * E0 + F[J, 1, 1] * E1) - dx1) * dx1)
+    s = c * (dI + dJ) / r2
+    return s * dx0, s * dx1
+
+
 @numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
 def kinematics_and_stress_2d(dt, prm, mtab, mat, indptr, nbr, code, dX, vg, mirrored, C, u, v,
                              F, S, p, e, rho, rho0, eps_p, lam_dot, omega, alpha, Dent, failed,
@@ -181,18 +197,8 @@ def internal_forces_2d(hourglass, indptr, nbr, code, dX, vg, hgc, mirrored, V0, 
                 f0 += sx * (B[J, 0, 0] * e0 + B[J, 0, 1] * e1)  # Eq. (2.50), partner part
                 f1 += sy * (B[J, 1, 0] * e0 + B[J, 1, 1] * e1)
                 if hourglass:
-                    dx0 = X0 + sx * u[J, 0] - uI0
-                    dx1 = X1 + sy * u[J, 1] - uI1
-                    r2 = dx0 * dx0 + dx1 * dx1
-                    E0 = sx * X0
-                    E1 = sy * X1
-                    dI = ((FI00 * X0 + FI01 * X1 - dx0) * dx0
-                          + (FI10 * X0 + FI11 * X1 - dx1) * dx1)
-                    dJ = ((sx * (F[J, 0, 0] * E0 + F[J, 0, 1] * E1) - dx0) * dx0
-                          + (sy * (F[J, 1, 0] * E0 + F[J, 1, 1] * E1) - dx1) * dx1)
-                    s = hgc[k] * (dI + dJ) / r2
-                    fh0 = s * dx0
-                    fh1 = s * dx1
+                    fh0, fh1 = _hourglass_pair_2d(X0, X1, sx, sy, J, uI0, uI1, FI00, FI01, FI10, FI11,
+                                                  u, F, hgc[k])
                     h0 += fh0
                     h1 += fh1
                     qh -= 0.5 * (fh0 * (vI0 - sx * v[J, 0]) + fh1 * (vI1 - sy * v[J, 1]))
@@ -271,18 +277,8 @@ def internal_forces_2d_half(hourglass, indptr, nbr, code, dX, vvg, hgc, mirrored
                 p1 = BI10 * g0 + BI11 * g1 + sy * (B[J, 1, 0] * e0 + B[J, 1, 1] * e1)
                 q = 0.0
                 if hourglass:
-                    dx0 = X0 + sx * u[J, 0] - uI0
-                    dx1 = X1 + sy * u[J, 1] - uI1
-                    r2 = dx0 * dx0 + dx1 * dx1
-                    E0 = sx * X0
-                    E1 = sy * X1
-                    dI = ((FI00 * X0 + FI01 * X1 - dx0) * dx0
-                          + (FI10 * X0 + FI11 * X1 - dx1) * dx1)
-                    dJ = ((sx * (F[J, 0, 0] * E0 + F[J, 0, 1] * E1) - dx0) * dx0
-                          + (sy * (F[J, 1, 0] * E0 + F[J, 1, 1] * E1) - dx1) * dx1)
-                    s = hgc[k] * (dI + dJ) / r2
-                    fh0 = s * dx0
-                    fh1 = s * dx1
+                    fh0, fh1 = _hourglass_pair_2d(X0, X1, sx, sy, J, uI0, uI1, FI00, FI01, FI10, FI11,
+                                                  u, F, hgc[k])
                     p0 += fh0
                     p1 += fh1
                     q = -0.5 * (fh0 * (vI0 - sx * v[J, 0]) + fh1 * (vI1 - sy * v[J, 1]))
