@@ -25,5 +25,6 @@ dependencies:
   - pytest
   - hypothesis
   - psutil
+  - pymetis  # optional: METIS subdomains (-deflation_partition metis)
   - pip
   - setuptools

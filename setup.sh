@@ -67,6 +67,11 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   .venv/bin/python -m pip install -q --no-build-isolation --no-deps -e . >/dev/null
   touch "$stamp"
 fi
+# Optional: METIS graph partitions (meshless_plugin.pc.partition_graph) through pymetis from PyPI.
+if ! .venv/bin/python -c "import pymetis" 2>/dev/null; then
+  .venv/bin/python -m pip install -q --retries 1 --timeout 10 pymetis >/dev/null 2>&1 \
+    || echo "setup.sh: warning: could not install pymetis (no network?); METIS partitions (-*_partition metis) are unavailable" >&2
+fi
 export PATH="$here/.venv/bin:$PATH"
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_btl="self,sm" OMPI_MCA_rmaps_base_oversubscribe=1
 export PRTE_MCA_rmaps_default_mapping_policy=":oversubscribe"

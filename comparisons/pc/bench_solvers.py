@@ -1,8 +1,9 @@
 """Solver benchmark: our meshless PCs against hypre BoomerAMG, GAMG, ILU(0) and PCDEFLATION.
 
 One run per problem (islands, fractures at ``--n`` x ``--n`` with contrast ``--contrast``, SPE10
-layer 85, optionally the full SPE10 field): TPFA matrix, CG with the unpreconditioned residual norm
-to ``rtol`` 1e-8 (same KSP and stopping test for every PC), set-up, solve and total seconds, and the
+layer 85, optionally the full SPE10 field): TPFA matrix (``--discretisation fem``: dolfinx Q1;
+``sph``: meshless M-SPH, solved with right-preconditioned GMRES(200)), CG with the unpreconditioned
+residual norm to ``rtol`` 1e-8 (same KSP and stopping test for every PC), set-up, solve and total seconds, and the
 same over a 20-solve IMPES-like sequence (mobility changes between solves, pattern fixed, one
 matrix refilled in place per solver). All solvers run in the same process, their repeats
 interleaved, and ratios are against hypre (default options) of the same run, in wall seconds and
@@ -45,6 +46,11 @@ PY = {"pc_type": "python"}
 # of the thesis, reused); -pc_gamg_recompute_esteig 0 keeps the Chebyshev bounds too
 GAMG_SA = {"pc_type": "gamg", "pc_gamg_agg_nsmooths": 1, "pc_gamg_threshold": 0.05,
            "mg_levels_ksp_max_it": 1, "pc_gamg_reuse_interpolation": 1, "pc_gamg_recompute_esteig": 0}
+# the same aggregation with a 2 % threshold and one incomplete-Cholesky (block Jacobi in parallel)
+# application as smoother
+GAMG_ICC = {"pc_type": "gamg", "pc_gamg_agg_nsmooths": 1, "pc_gamg_threshold": 0.02,
+            "mg_levels_ksp_type": "richardson", "mg_levels_pc_type": "bjacobi", "mg_levels_sub_pc_type": "icc",
+            "mg_levels_ksp_max_it": 1, "pc_gamg_reuse_interpolation": 1}
 HYPRE_HMIS = {"pc_type": "hypre", "pc_hypre_boomeramg_coarsen_type": "HMIS",
               "pc_hypre_boomeramg_interp_type": "ext+i", "pc_hypre_boomeramg_P_max": 4}
 DEFL = {**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC", "deflation_space": "physics",
@@ -74,6 +80,8 @@ SOLVERS = {
     "hypre-hmis": HYPRE_HMIS,
     "defl-physics+gamg-sa-reuse": {**DEFL, **_inner(GAMG_SA)},
     "defl-physics+hypre-hmis": {**DEFL, **_inner(HYPRE_HMIS)},
+    "gamg-icc-reuse": GAMG_ICC,
+    "defl-physics+gamg-icc-reuse": {**DEFL, **_inner(GAMG_ICC)},
     "msmbm-ilu": {**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "bjacobi"},
     # compact variant for 3D: zeroth order, support 1.2 coarse spacings (first order fills P badly in 3D)
     "msmbm-ilu-compact": {**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "bjacobi",
@@ -81,18 +89,28 @@ SOLVERS = {
     "admms-mixed": {**PY, "pc_python_type": "meshless_plugin.pc.ADMMSPC", "admms_variant": "mixed",
                     "admms_pc_type": "bjacobi"},
 }
-REFERENCE_LAGGED = {"hypre-lagged": {"pc_type": "hypre"}}
+# hypre with its set-up reused by the benchmark loop: "hypre-lagged" on the first matrix only,
+# "hypre-relag" set up again when a solve needed more than RELAG times the iterations of the
+# first solve after the last set-up (the rule of DeflationPC's -deflation_inner_rebuild_ratio,
+# applied to hypre alone, to show what the deflation adds to it)
+RELAG = 1.5
+REFERENCE_LAGGED = {"hypre-lagged": {"pc_type": "hypre"}, "hypre-relag": {"pc_type": "hypre"}}
+SOLVERS["defl-physics+hypre-relag"] = {**DEFL, "deflation_pc_type": "hypre", "deflation_inner_rebuild_ratio": RELAG}
 
 
-def make(problem: str, n: int, contrast: float, mobility=None):
+def make(problem: str, n: int, contrast: float, mobility=None, discretisation: str = "tpfa"):
+    """The test problem; ``discretisation`` tpfa, fem or sph (meshless_plugin.pc.discretisations)."""
     if problem == "islands":
-        return create_islands_problem(n, contrast, comm, mobility=mobility)
+        return create_islands_problem(n, contrast, comm, mobility=mobility, discretisation=discretisation)
     if problem == "fractures":
+        if discretisation != "tpfa":
+            raise ValueError(f"problem 'fractures' is TPFA only, not discretisation {discretisation!r}")
         return create_fractured_problem(n, contrast, comm, mobility=mobility)
     if problem == "spe10":
-        return create_spe10_problem(85, comm, mobility=mobility)
+        return create_spe10_problem(85, comm, mobility=mobility, discretisation=discretisation)
     if problem == "spe10full":
-        return create_spe10_problem(list(range(1, 86)), comm, mobility=mobility, kx=_KX_FULL())
+        return create_spe10_problem(list(range(1, 86)), comm, mobility=mobility, kx=_KX_FULL(),
+                                    discretisation=discretisation)
     raise ValueError(problem)
 
 
@@ -120,6 +138,11 @@ def make_ksp(pr, opts: dict, prefix: str, rtol: float, max_it: int, lag: bool = 
     ksp = PETSc.KSP().create(comm=pr.A.getComm())
     ksp.setOptionsPrefix(prefix)
     ksp.setType("cg")
+    if not pr.extra.get("symmetric", True):  # meshless (SPH) operators: GMRES(200), right-preconditioned
+        ksp.setType("gmres")
+        ksp.setGMRESRestart(200)
+        ksp.setPCSide(PETSc.PC.Side.RIGHT)
+        o[prefix + "ksp_gmres_cgs_refinement_type"] = "refine_always"
     ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
     ksp.setTolerances(rtol=rtol, max_it=max_it)
     pc = ksp.getPC()
@@ -161,8 +184,9 @@ def run_sequences(base, mats, names, rtol, max_it, repeat=2):
                    fails=0) for n in names}
     for rep in range(repeat):
         runs = {}
+        fresh: dict = {}
         for n in names:
-            lag = n == "hypre-lagged"
+            lag = n if n in REFERENCE_LAGGED else None
             opts = REFERENCE_LAGGED[n] if lag else SOLVERS[n]
             ksp = make_ksp(base, opts, f"s{rep}_{n.replace('-', '_').replace('+', '_')}_", rtol, max_it)
             runs[n] = (ksp, mats[0][0].duplicate(copy=True), base.b.duplicate(), lag)
@@ -170,10 +194,20 @@ def run_sequences(base, mats, names, rtol, max_it, repeat=2):
             for n in names:
                 ksp, A, x, lag = runs[n]
                 Ak.copy(A, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+                A.assemble()  # PETSc 3.22: without it SOR keeps the inverse diagonal of the old values
+                reuse = False
+                if lag == "hypre-lagged":  # set up on the first matrix only
+                    reuse = k > 0
+                elif lag == "hypre-relag" and k > 0:
+                    last = ksp.getIterationNumber()
+                    fresh.setdefault(n, last)
+                    reuse = last <= RELAG * fresh[n]
+                    if not reuse:
+                        fresh.pop(n)
                 comm.Barrier()
                 t0, c0 = time.perf_counter(), time.process_time()
                 ksp.setOperators(A)
-                ksp.getPC().setReusePreconditioner(lag and k > 0)  # hypre-lagged: set up on the first matrix only
+                ksp.getPC().setReusePreconditioner(reuse)
                 ksp.solve(b, x)
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 out[n]["wall"][rep, k] = comm.allreduce(wall, op=MPI.MAX)
@@ -215,14 +249,22 @@ def main() -> None:
     ap.add_argument("--seq-solvers", nargs="+",
                     default=["hypre", "hypre-lagged", "hypre-hmis", "gamg-sa-reuse", "defl-physics+hypre",
                              "defl-physics+hypre-hmis", "defl-physics+gamg-sa-reuse", "msmbm-ilu"])
+    ap.add_argument("--discretisation", choices=["tpfa", "fem", "sph"], default="tpfa",
+                    help="TPFA, dolfinx Q1 (nodes) or meshless M-SPH (cells, GMRES); fractures: TPFA only")
     args, _ = ap.parse_known_args()
+    if args.discretisation == "fem" and not args.no_sequence:
+        # the IMPES mobility is given per row of the base problem, FEM rows are nodes, not cells
+        PETSc.Sys.Print("--discretisation fem: no sequence (the mobility sequence is cell-wise)")
+        args.no_sequence = True
     args.solvers = [s for s in args.solvers if s in SOLVERS]
     os.makedirs(OUT, exist_ok=True)
     results = []
     for problem in args.problems:
-        pr = make(problem, args.n, args.contrast)
+        pr = make(problem, args.n, args.contrast, discretisation=args.discretisation)
         N = pr.A.getSize()[0]
-        PETSc.Sys.Print(f"\n== {problem}: N = {N}, ranks = {comm.size}, rtol = {args.rtol} (CG, true residual), "
+        PETSc.Sys.Print(f"\n== {problem}: N = {N}, ranks = {comm.size}, rtol = {args.rtol} "
+                        f"({'CG' if pr.extra.get('symmetric', True) else 'GMRES(200)'}, true residual, "
+                        f"{args.discretisation}), "
                         f"load average {_load()}")
         PETSc.Sys.Print(f"{'solver':28s} {'its':>5s} {'reason':>6s} {'setup':>8s} {'solve':>8s} {'total':>8s} {'ratio':>6s} "
                         f"{'cpu':>8s} {'ratio':>6s}")
@@ -259,7 +301,8 @@ def main() -> None:
             mobs = impes_mobility_sequence(allx[:, None], args.steps, length=L)
             mats = []
             for m in mobs:
-                q = make(problem, args.n, args.contrast, mobility=m if problem != "fractures" else m)
+                q = make(problem, args.n, args.contrast, mobility=m if problem != "fractures" else m,
+                         discretisation=args.discretisation)
                 mats.append((q.A, q.b))
             PETSc.Sys.Print(f"-- sequence of {args.steps} solves (mobility ratio 5, moving front)")
             PETSc.Sys.Print(f"{'solver':28s} {'its(mean)':>9s} {'its(max)':>8s} {'fails':>5s} {'total':>8s} {'ratio':>6s} "
@@ -280,7 +323,8 @@ def main() -> None:
                 b.destroy()
         pr.destroy()
     if comm.rank == 0:
-        tag = "_".join(args.problems) + f"_np{comm.size}"
+        tag = "_".join(args.problems) + ("" if args.discretisation == "tpfa" else f"_{args.discretisation}") \
+            + f"_np{comm.size}"
         with open(os.path.join(OUT, f"bench_{tag}.json"), "w") as fh:
             json.dump(results, fh, indent=1, default=float)
 

@@ -23,6 +23,7 @@ from .coarse import create_coarse_solver, galerkin_coarse_operator, restriction_
 from .cpr import CPRPC, quasi_impes_pressure_matrix
 from .deflation import DeflationPC, build_deflation_space
 from .multiscale import ADMMSPC, MultiscalePC
+from .partition import partition_graph
 from .spaces import (
     check_full_rank,
     independent_columns,
@@ -66,6 +67,7 @@ __all__ = [
     "meshless_vectors",
     "mixed_vectors",
     "normalised_transfer",
+    "partition_graph",
     "partition_points",
     "physics_vectors",
     "quasi_impes_pressure_matrix",

@@ -48,11 +48,13 @@ def galerkin_coarse_operator(A: PETSc.Mat, P: PETSc.Mat, R: PETSc.Mat | None = N
     return E
 
 
-def create_coarse_solver(E: PETSc.Mat, prefix: str, parent: PETSc.PC | None = None) -> PETSc.KSP:
+def create_coarse_solver(E: PETSc.Mat, prefix: str, parent: PETSc.PC | None = None,
+                         zeropivot: float | None = None) -> PETSc.KSP:
     """KSP for the coarse system under options prefix ``prefix`` (default ``preonly`` + ``lu``).
 
-    In parallel the default factorisation package is MUMPS. The zero-pivot tolerance is made
-    relative to the largest diagonal entry of ``E``. Options given under ``prefix``
+    In parallel the default factorisation package is MUMPS. The zero-pivot tolerance is
+    ``zeropivot`` if given (absolute), else relative to the largest diagonal entry of ``E``
+    (PETSc's LU; MUMPS applies its own null-pivot test). Options given under ``prefix``
     (``<prefix>ksp_type``, ``<prefix>pc_type``, ...) override the defaults. The KSP is set to raise
     an error if it does not converge, so a singular coarse matrix is reported by PETSc (zero pivot)
     instead of returning garbage.
@@ -68,11 +70,12 @@ def create_coarse_solver(E: PETSc.Mat, prefix: str, parent: PETSc.PC | None = No
     pc.setType("lu")
     if comm.getSize() > 1:
         pc.setFactorSolverType("mumps")
-    d = E.getDiagonal()
-    scale = d.norm(PETSc.NormType.INFINITY)
-    d.destroy()
-    if scale > 0:
-        pc.setFactorPivot(zeropivot=1e-14 * scale)  # relative zero-pivot test
+    if zeropivot is None:
+        d = E.getDiagonal()
+        zeropivot = 1e-14 * d.norm(PETSc.NormType.INFINITY)  # relative zero-pivot test
+        d.destroy()
+    if zeropivot > 0:
+        pc.setFactorPivot(zeropivot=zeropivot)
     ksp.setErrorIfNotConverged(True)
     ksp.setFromOptions()
     return ksp

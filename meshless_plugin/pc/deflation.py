@@ -23,11 +23,14 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import scipy.linalg as sla
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from .._mpi import raise_collectively
 from .base import PCBase
 from .coarse import check_coarse_solver, create_coarse_solver
+from .partition import PARTITION_WEIGHTS, partition_graph
 from .spaces import (
     check_full_rank,
     levelset_vectors,
@@ -39,8 +42,10 @@ from .spaces import (
 )
 from .transfer import (
     build_prolongation,
+    gather_dense,
     kmeans_coarse_points,
     lattice_coarse_points,
+    local_csr,
     partition_points,
     subdomain_coarse_points,
 )
@@ -51,6 +56,7 @@ __all__ = ["DeflationPC", "build_deflation_space", "SPACE_NAMES", "coarse_points
 
 SPACE_NAMES = ("meshless", "subdomain", "levelset", "subdomain_levelset", "physics", "physics_complement")
 VARIANTS = ("adef2", "adef1", "bnn", "petsc")
+PARTITION_METHODS = ("lattice", "kmeans", "metis")
 
 
 def coarse_points_from_options(
@@ -82,6 +88,7 @@ def build_deflation_space(
     n_levels: int = 2,
     meshless_option: str = "I",
     partition: str = "lattice",
+    partition_weights: str = "coefficient",
 ) -> PETSc.Mat:
     """Deflation space from names (comma-separated for a mixed set ``[Z1 Z2 ...]``).
 
@@ -89,6 +96,11 @@ def build_deflation_space(
     :func:`~meshless_plugin.pc.transfer.build_prolongation`), ``subdomain`` (Eq. (5.24), ``n_parts``
     parts), ``levelset`` / ``subdomain_levelset`` (bands of ``log10(coefficient)``), ``physics``
     (one vector per label), ``physics_complement`` (the same plus the rest of the domain).
+    The subdomains come from ``partition``: ``lattice``/``kmeans`` boxes or Voronoi cells of the
+    coordinates (:func:`~meshless_plugin.pc.transfer.partition_points`), or ``metis``, a graph
+    partition of ``A`` (:func:`~meshless_plugin.pc.partition.partition_graph`, edge weights
+    ``partition_weights``: ``coefficient`` (default: strong connections are not cut, so that
+    high-permeability regions stay in one subdomain) or ``none``; needs ``pymetis``, no coordinates).
     A mixed set has its dependent columns removed (:func:`~meshless_plugin.pc.spaces.mixed_vectors`).
     """
     comm = A.getComm().tompi4py()
@@ -96,6 +108,10 @@ def build_deflation_space(
     n_parts = n_coarse if n_parts is None else n_parts
     bad = [n for n in names if n not in SPACE_NAMES]
     raise_collectively(comm, None if not bad else f"unknown deflation space(s) {bad}: choose from {SPACE_NAMES}")
+    raise_collectively(comm, None if partition in PARTITION_METHODS else (
+        f"unknown value {partition!r} of option 'partition': choose from {PARTITION_METHODS}"))
+    raise_collectively(comm, None if partition_weights in PARTITION_WEIGHTS else (
+        f"unknown value {partition_weights!r} of option 'partition_weights': choose from {PARTITION_WEIGHTS}"))
 
     def need(what: str, value: Any, name: str) -> Any:
         raise_collectively(
@@ -116,8 +132,11 @@ def build_deflation_space(
             blocks.append(meshless_vectors(P, meshless_option, A=A))
             P.destroy()
         elif name in ("subdomain", "subdomain_levelset"):
-            X = need("coordinates", coordinates, name)
-            parts = partition_points(X, n_parts, comm, method=partition)  # type: ignore[arg-type]
+            if partition == "metis":
+                parts = partition_graph(A, n_parts, comm=comm, weights=partition_weights)  # type: ignore[arg-type]
+            else:
+                X = need("coordinates", coordinates, name)
+                parts = partition_points(X, n_parts, comm, method=partition)  # type: ignore[arg-type]
             if name == "subdomain":
                 blocks.append(subdomain_vectors(parts, comm))
             else:
@@ -154,7 +173,9 @@ class DeflationPC(PCBase):
     - ``space`` (``meshless``; comma-separated names for a mixed set, see
       :func:`build_deflation_space`), ``n_coarse`` (64), ``n_parts``, ``coarse_points``
       (``lattice``/``kmeans``/``subdomain``), ``order`` (1), ``h_factor`` (1.0), ``kernel``
-      (``cubic``), ``n_levels`` (2), ``meshless_option`` (``I``, ``IV``, ``V``);
+      (``cubic``), ``n_levels`` (2), ``meshless_option`` (``I``, ``IV``, ``V``), ``partition``
+      (subdomains of ``subdomain``/``subdomain_levelset``: ``lattice`` (default), ``kmeans`` or
+      ``metis``) and ``partition_weights`` (METIS edge weights: ``coefficient`` (default) or ``none``);
     - ``variant``: ``bnn`` (default), ``adef2``, ``adef1``, ``petsc`` (PCDEFLATION with ``W = Z``);
     - the inner preconditioner ``M``: ``pc_type`` etc. (default ``sor``), e.g.
       ``-deflation_pc_type hypre``;
@@ -163,8 +184,13 @@ class DeflationPC(PCBase):
     - ``reuse_inner`` (false): keep the inner PC of the first set-up when the operator values
       change (lagged inner set-up for a sequence of solves; ``E`` is always rebuilt);
     - ``rank_tol`` (1e-10): a space with numerically dependent columns is an error;
+    - ``coarse_dense_max`` (1000): up to this many columns, ``E`` is factorised densely on every
+      rank (LAPACK LU, relative zero-pivot test) and applied without a coarse KSP; beyond it the
+      coarse KSP is used;
     - over a sequence of matrices: ``inner_lag`` (1: set the inner PC up for every matrix; k: every
-      k-th; 0: the first only, as ``reuse_inner``), ``inner_copy`` (default: on for GAMG; the inner
+      k-th; 0: the first only, as ``reuse_inner``), ``inner_rebuild_ratio`` (0 = off; r >= 1: set
+      the inner PC up again when a solve needed more than r times the inner applications of the
+      first solve after its last set-up, i.e. lag while the lagged AMG still pays), ``inner_copy`` (default: on for GAMG; the inner
       PC works on a private copy of the operator, refilled per matrix, so that
       ``-deflation_pc_gamg_reuse_interpolation`` keeps its prolongators even when every solve
       passes a new Mat);
@@ -178,7 +204,12 @@ class DeflationPC(PCBase):
     """
 
     _prefix = "deflation_"
-    _owned = ("_Z", "_AZ", "_E", "_coarse", "_inner", "_cv", "_cv2", "_w", "_t", "_Ain", "_AtZ", "_cv3")
+    _owned = ("_Z", "_AZ", "_E", "_coarse", "_inner", "_cv", "_cv2", "_w", "_t", "_Ain", "_AtZ", "_cv3",
+              "_toall", "_cfull")
+    #: zero-pivot test of ``E``: a pivot ``|U_jj|`` at most this times ``sum_i |A_ii| Z_ij^2`` (the
+    #: size of the terms that make up ``E_jj``) is zero (cancellation, as in ``Z^T A Z`` with
+    #: ``A Z = 0``)
+    PIVOT_TOL = 1e-13
 
     def __init__(self, Z: PETSc.Mat | None = None, **appctx: Any) -> None:
         super().__init__(Z=Z, **appctx)
@@ -208,6 +239,7 @@ class DeflationPC(PCBase):
             n_levels=o.getInt("n_levels", 2),
             meshless_option=o.getString("meshless_option", "I"),
             partition=o.getString("partition", "lattice"),
+            partition_weights=o.getString("partition_weights", "coefficient"),
         )
 
     def initialize(self, pc: PETSc.PC) -> None:
@@ -221,8 +253,19 @@ class DeflationPC(PCBase):
         )
         self.reuse_inner = o.getBool("reuse_inner", False)
         # lagged inner set-up: rebuild the inner PC every ``inner_lag`` set-ups (0: first only)
-        self.inner_lag = o.getInt("inner_lag", 0 if self.reuse_inner else 1)
+        # adaptive lag: keep the inner PC until a solve needs more than ``inner_rebuild_ratio``
+        # times the inner applications of the first solve after its last set-up (0: off)
+        self.rebuild_ratio = o.getReal("inner_rebuild_ratio", 0.0)
+        raise_collectively(
+            pc.comm.tompi4py(),
+            None if self.rebuild_ratio == 0.0 or self.rebuild_ratio >= 1.0 else
+            f"deflation_inner_rebuild_ratio must be 0 (off) or >= 1, got {self.rebuild_ratio}",
+        )
+        lag_default = 0 if (self.reuse_inner or self.rebuild_ratio) else 1
+        self.inner_lag = o.getInt("inner_lag", lag_default)
         self.inner_builds = 0
+        self.applications = 0  # inner applications since the last matrix (= iterations + 1)
+        self._fresh_applications = 0
         self._Ain = None
         Z = self._space(pc, A)
         if Z.getType() in ("seqdense", "mpidense"):
@@ -230,6 +273,7 @@ class DeflationPC(PCBase):
             Z = Zd.convert("aij")
         check_full_rank(Z, o.getReal("rank_tol", 1e-10))
         self._Z = Z
+        self._Zsq_t = None  # scipy copies of Z's owned rows, made on first use
         self._inner = PETSc.PC().create(comm=pc.comm)
         self._inner.incrementTabLevel(1, parent=pc)
         self._inner.setOptionsPrefix(prefix)
@@ -271,19 +315,43 @@ class DeflationPC(PCBase):
             if self.symmetric:
                 self._AtZ.destroy()
                 self._AtZ = None
-        self._coarse = create_coarse_solver(self._E, prefix + "coarse_", parent=pc)
-        check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
+        self._mpi = pc.comm.tompi4py()
+        self._coarse = create_coarse_solver(self._E, prefix + "coarse_", parent=pc,
+                                            zeropivot=self.PIVOT_TOL * self._term_scale(P_mat).min())
+        # a small E is factorised densely and redundantly on every rank: the application then
+        # needs two reductions of d numbers and no coarse KSP (which with MUMPS in parallel costs
+        # more than the products with Z); larger spaces use the coarse KSP
+        self.dense_max = o.getInt("coarse_dense_max", 1000)
+        self.dense = self._Z.getSize()[1] <= self.dense_max
+        self._toall = self._cfull = None
+        if self.dense:
+            if self._mpi.size > 1:  # the whole coarse vector on every rank
+                probe = self._E.createVecRight()
+                self._toall, self._cfull = PETSc.Scatter.toAll(probe)
+                probe.destroy()
+            self._refresh_dense(P_mat)
+        else:
+            check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
         self._cv, self._cv2 = self._E.createVecs()
         self._cv3 = self._cv.duplicate()
         self._w, self._t = P_mat.createVecs()
 
     def _update_inner(self, pc: PETSc.PC, A: PETSc.Mat, P_mat: PETSc.Mat) -> None:
-        """Set the inner PC up again every ``inner_lag`` set-ups (0: never); in between it is lagged."""
+        """Set the inner PC up again every ``inner_lag`` set-ups (0: never), or, with
+        ``inner_rebuild_ratio r``, when the last solve needed more than ``r`` times the
+        applications of the first solve after the inner PC's last set-up; in between it is lagged."""
         self._since_inner += 1
-        if self.variant == "petsc" or (self.inner_lag > 0 and self._since_inner >= self.inner_lag):
+        last, self.applications = self.applications, 0
+        if self._since_inner == 1:
+            self._fresh_applications = last
+        slow = self.rebuild_ratio > 0 and last > self.rebuild_ratio * self._fresh_applications
+        if self.variant == "petsc" or slow or (self.inner_lag > 0 and self._since_inner >= self.inner_lag):
             self._inner.setReusePreconditioner(False)
             if self._Ain is not None:  # same Mat object, same nonzero state: GAMG reuses its P
                 P_mat.copy(self._Ain, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+                # PETSc 3.22: MatCopy into an assembled SeqAIJ keeps SOR's cached inverse diagonal
+                # (SOR then returns inf); an assembly resets it
+                self._Ain.assemble()
                 self._inner.setOperators(self._Ain, self._Ain)
             else:
                 self._inner.setOperators(A, P_mat)
@@ -306,19 +374,62 @@ class DeflationPC(PCBase):
         if self._AtZ is not None:
             P_mat.transposeMatMult(self._Z, result=self._AtZ)
         self._coarse.setOperators(self._E)
-        check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
+        if self.dense:
+            self._refresh_dense(P_mat)
+        else:
+            self._coarse.getPC().setFactorPivot(zeropivot=self.PIVOT_TOL * self._term_scale(P_mat).min())
+            check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
+
+    def _term_scale(self, A: PETSc.Mat) -> npt.NDArray[np.float64]:
+        """``sum_i |A_ii| Z_ij^2`` per column ``j``: the size of the terms summed into ``E_jj``."""
+        if getattr(self, "_Zsq_t", None) is None:  # Z does not change over a sequence
+            Zl = local_csr(self._Z)
+            self._Zsq_t = Zl.multiply(Zl).T.tocsr()
+        d = A.getDiagonal()
+        out = self._Zsq_t @ np.abs(d.getArray(readonly=True))
+        d.destroy()
+        if self._mpi.size > 1:
+            self._mpi.Allreduce(MPI.IN_PLACE, out, op=MPI.SUM)
+        return out
+
+    def _refresh_dense(self, A: PETSc.Mat) -> None:
+        """The LU factors of ``E`` on every rank; a (numerically) zero pivot raises on all ranks
+        alike (the same ``E`` everywhere)."""
+        scale = self._term_scale(A)
+        E = gather_dense(self._E)
+        ok = bool(np.isfinite(E).all()) and bool((scale > 0).all())
+        if ok:
+            self._lu = sla.lu_factor(E, check_finite=False)
+            ok = bool((np.abs(np.diag(self._lu[0])) > self.PIVOT_TOL * scale).all())
+        if not ok:
+            raise RuntimeError(
+                "the deflation coarse matrix E = Z^T A Z could not be factorised (zero pivot or "
+                "non-finite entry): it is singular, usually because the deflation space is rank deficient"
+            )
+
+    def _csolve(self, src: PETSc.Vec, dst: PETSc.Vec, transpose: bool = False) -> None:
+        """``dst = E^{-1} src`` (or ``E^{-T}``): the redundant dense LU, or the coarse KSP."""
+        if not self.dense:
+            (self._coarse.solveTranspose if transpose else self._coarse.solve)(src, dst)
+            return
+        if self._toall is None:
+            full = src.getArray(readonly=True)
+        else:
+            self._toall.scatter(src, self._cfull, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+            full = self._cfull.getArray(readonly=True)
+        c = sla.lu_solve(self._lu, full, trans=1 if transpose else 0, check_finite=False)
+        r0, r1 = dst.getOwnershipRange()
+        dst.setArray(c[r0:r1])
 
     # -- application -----------------------------------------------------------
     def _Q(self, r: PETSc.Vec, transpose: bool = False) -> PETSc.Vec:
         """``c2 = E^{-1} Z^T r`` (or with ``E^T``); returns the coarse vector ``c2``."""
         self._Z.multTranspose(r, self._cv)
-        if transpose:
-            self._coarse.solveTranspose(self._cv, self._cv2)
-        else:
-            self._coarse.solve(self._cv, self._cv2)
+        self._csolve(self._cv, self._cv2, transpose)
         return self._cv2
 
     def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        self.applications += 1
         if self.variant == "petsc":
             self._inner.apply(x, y)
             return
@@ -330,7 +441,7 @@ class DeflationPC(PCBase):
             self._Z.multTranspose(x, zx)
             AtZ.multTranspose(t, ztat)
             ztat.aypx(-1.0, zx)  # Z^T (r - A M^{-1} r)
-            self._coarse.solve(ztat, c)
+            self._csolve(ztat, c)
             self._Z.multAdd(c, t, y)  # y = M^{-1} r + Q(r - A M^{-1} r)
         elif self.variant == "adef1":
             c = self._Q(x)
@@ -340,16 +451,17 @@ class DeflationPC(PCBase):
             self._Z.multAdd(c, t, y)  # M^{-1} P_2 r + Q r
         else:  # bnn: one product with Z, Z^T, A Z and (A Z)^T each, no product with A
             self._Z.multTranspose(x, zx)  # Z^T r
-            self._coarse.solve(zx, c)
+            self._csolve(zx, c)
             self._AZ.mult(c, w)
             w.aypx(-1.0, x)  # P_2 r
             self._inner.apply(w, t)  # t = M^{-1} P_2 r
             AtZ.multTranspose(t, ztat)
             ztat.aypx(-1.0, zx)  # Z^T (r - A t)
-            self._coarse.solve(ztat, c)
+            self._csolve(ztat, c)
             self._Z.multAdd(c, t, y)  # t + Q(r - A t) = P_1 t + Q r, Eq. (5.18)
 
     def applyTranspose(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        self.applications += 1
         if self.variant == "petsc":
             self._inner.applyTranspose(x, y)
             return
@@ -394,7 +506,9 @@ class DeflationPC(PCBase):
             viewer.pushASCIITab()
             viewer.printfASCII("inner preconditioner M:\n")
             self._inner.view(viewer)
-            if self._coarse is not None:
+            if self._coarse is not None and self.dense:
+                viewer.printfASCII("coarse solver for E = Z^T A Z: dense LU (LAPACK), redundant on every rank\n")
+            elif self._coarse is not None:
                 viewer.printfASCII("coarse solver for E = Z^T A Z:\n")
                 self._coarse.view(viewer)
             viewer.popASCIITab()

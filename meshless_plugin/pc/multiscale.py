@@ -7,7 +7,8 @@ Jacobi iteration of MsRSB (5.25)-(5.27); ``R = P^T`` (option (I) of (5.38)) or a
 
 ADMMS (:class:`ADMMSPC`) couples the multiscale coarse space with a deflation space ``Z``:
 
-- ``decoupled`` (5.44): ``M^{-1} = P R Z D^{-1} Z^T R^T R + P A_C^{-1} R``, ``D = Z^T R^T A_C R Z``;
+- ``decoupled`` (5.44): ``M^{-1} = P R Z D^{-1} Z^T R^T R + P A_C^{-1} R``, ``D = Z^T R^T A_C R Z``
+  (``-admms_deflation_level fine``: ``Z (Z^T A Z)^{-1} Z^T + P A_C^{-1} R``, the (5.43) structure);
 - ``mixed`` (5.45)-(5.47): ``P^ = [P Z]`` (dependent columns removed), ``R = P^^T``, the coarse
   operator ``P^^T A P^``;
 - ``fully`` (5.41)-(5.42): the coarse system ``A_C`` itself solved by a Krylov method deflated with
@@ -246,16 +247,22 @@ class ADMMSPC(MultiscalePC):
     -----
     Options relative to ``<pc prefix>admms_``: ``variant`` (``decoupled`` (5.44), ``mixed``
     (5.45)-(5.47), ``fully`` (5.41)-(5.42)), ``space`` and its parameters (as for
-    :class:`~meshless_plugin.pc.DeflationPC`, e.g. ``n_parts``), plus everything of
+    :class:`~meshless_plugin.pc.DeflationPC`, e.g. ``n_parts``, ``partition`` = ``lattice`` /
+    ``kmeans`` / ``metis``, ``partition_weights``), plus everything of
     :class:`MultiscalePC` under the same prefix (``n_coarse``, ``pre_smooth``, ``pc_type``, ...).
     ``R Z`` keeps only columns whose relative distance to the span of the previous ones exceeds
     ``sqrt(coarse_rank_tol)`` (1e-3), so ``D`` stays well conditioned when ``d`` approaches ``N_C``.
+    ``deflation_level`` (decoupled only): ``coarse`` (default) is (5.44) as printed, the deflation
+    term ``P (R Z) D^{-1} (R Z)^T R``; it equals ``P A_C^{-1} R`` and no longer depends on ``Z``
+    once ``R Z`` has rank ``N_C``. ``fine`` reads (5.44) with the additive structure of (5.43):
+    ``M^{-1} = P A_C^{-1} R + Z E^{-1} Z^T``, ``E = Z^T A Z`` (5.16), the fine-level deflation
+    vectors kept as they are (a reading, not the printed formula).
     The deflated coarse matrix ``D`` is solved under ``<prefix>admms_defl_``; the fully variant's
     coarse Krylov method is ``<prefix>admms_coarse_`` (default ``gmres`` + ``PCDEFLATION``).
     """
 
     _prefix = "admms_"
-    _owned = MultiscalePC._owned + ("_Zf", "_Zc", "_D", "_dsolver", "_dv1", "_dv2", "_cx2")
+    _owned = MultiscalePC._owned + ("_Zf", "_Zc", "_D", "_dsolver", "_dv1", "_dv2", "_cx2", "_AZf")
 
     def __init__(self, Z: PETSc.Mat | None = None, **appctx: Any) -> None:
         super().__init__(Z=Z, **appctx)
@@ -271,6 +278,7 @@ class ADMMSPC(MultiscalePC):
             coefficient=self.get(pc, "coefficient"),
             n_coarse=o.getInt("n_parts", 16), n_parts=o.getInt("n_parts", 16),
             n_levels=o.getInt("n_levels", 2), partition=o.getString("partition", "lattice"),
+            partition_weights=o.getString("partition_weights", "coefficient"),
         )
 
     def initialize(self, pc: PETSc.PC) -> None:
@@ -289,12 +297,25 @@ class ADMMSPC(MultiscalePC):
         check_full_rank(Zf, o.getReal("rank_tol", 1e-10), "Z")
         P, R = self._build_transfer(pc, P_mat)
         self._Zf = Zf
-        self._D = self._dsolver = self._dv1 = self._dv2 = self._Zc = self._cx2 = None
+        self._D = self._dsolver = self._dv1 = self._dv2 = self._Zc = self._cx2 = self._AZf = None
+        # decoupled (5.44): deflation term on the coarse level through R Z (as printed, default) or
+        # on the fine level, Z (Z^T A Z)^{-1} Z^T, the additive structure of (5.43)
+        self.deflation_level = o.getString("deflation_level", self.appctx.get("deflation_level") or "coarse")
+        raise_collectively(
+            pc.comm.tompi4py(),
+            None if self.deflation_level in ("coarse", "fine") and (
+                self.deflation_level == "coarse" or self.variant == "decoupled")
+            else f"ADMMS deflation_level {self.deflation_level!r} (variant {self.variant!r}): use 'coarse', "
+                 "or 'fine' with the decoupled variant",
+        )
+        self._fine_defl = self.variant == "decoupled" and self.deflation_level == "fine"
         if self.variant == "mixed":  # Eq. (5.45)-(5.46)
             Ph = mixed_vectors([P, Zf])
             P.destroy()
             R.destroy()
             self._P, self._R = Ph, transpose(Ph)
+        elif self._fine_defl:
+            self._P, self._R = P, R
         else:
             self._P, self._R = P, R
             RZ = self._R.matMult(Zf)  # R Z, coarse deflation vectors
@@ -320,7 +341,13 @@ class ADMMSPC(MultiscalePC):
             self._coarse.destroy()
             self._coarse = create_coarse_solver(self._Ac, prefix + "coarse_", parent=pc)
             check_coarse_solver(self._coarse, "ADMMS coarse matrix")
-        if self.variant != "mixed":
+        if self._fine_defl:
+            self._AZf = P_mat.matMult(Zf)
+            self._D = Zf.transposeMatMult(self._AZf)  # E = Z^T A Z, Eq. (5.16)
+            self._dsolver = create_coarse_solver(self._D, prefix + "defl_", parent=pc)
+            check_coarse_solver(self._dsolver, "ADMMS fine-level deflation matrix E = Z^T A Z")
+            self._dv1, self._dv2 = self._D.createVecs()
+        elif self.variant != "mixed":
             self._D = galerkin_coarse_operator(self._Ac, self._Zc)  # D = Z^T R^T A_C R Z
             self._dsolver = create_coarse_solver(self._D, prefix + "defl_", parent=pc)
             check_coarse_solver(self._dsolver, "ADMMS deflation matrix D = Z^T R^T A_C R Z")
@@ -337,7 +364,13 @@ class ADMMSPC(MultiscalePC):
             self._coarse.setUp()
         else:
             check_coarse_solver(self._coarse, "ADMMS coarse matrix")
-        if self._D is not None:
+        if self._fine_defl:
+            P_mat.matMult(self._Zf, result=self._AZf)
+            self._Zf.transposeMatMult(self._AZf, result=self._D)
+            self._D.stateIncrease()
+            self._dsolver.setOperators(self._D)
+            check_coarse_solver(self._dsolver, "ADMMS fine-level deflation matrix E")
+        elif self._D is not None:
             galerkin_coarse_operator(self._Ac, self._Zc, E=self._D)
             self._dsolver.setOperators(self._D)
             check_coarse_solver(self._dsolver, "ADMMS deflation matrix D")
@@ -361,6 +394,15 @@ class ADMMSPC(MultiscalePC):
             self._coarse.solve(self._cr, self._cx)  # deflated Krylov solve of A_C, (5.41)
         else:
             self._coarse.solve(self._cr, self._cx)  # A_C^{-1} R r, (5.44)
+        if self._fine_defl:  # y += P A_C^{-1} R r + Z E^{-1} Z^T r
+            if first:
+                self._P.mult(self._cx, y)
+            else:
+                self._P.multAdd(self._cx, y, y)
+            self._Zf.multTranspose(res, self._dv1)
+            self._dsolver.solve(self._dv1, self._dv2)
+            self._Zf.multAdd(self._dv2, y, y)
+            return
         # deflation term P (R Z) D^{-1} (R Z)^T (R r), Eqs. (5.42), (5.44)
         self._Zc.multTranspose(self._cr, self._dv1)
         self._dsolver.solve(self._dv1, self._dv2)

@@ -55,6 +55,9 @@ __all__ = [
     "cell_centres",
     "create_islands_problem",
     "create_fractured_problem",
+    "fracture_groups",
+    "FRACTURE_CONFIGS",
+    "THESIS_FRACTURES",
     "create_spe10_problem",
     "load_spe10_permeability",
     "impes_mobility_sequence",
@@ -305,12 +308,16 @@ def create_islands_problem(
     n_per_side: int = 8,
     radius: float = 0.3,
     mobility: npt.NDArray[np.float64] | None = None,
+    discretisation: str = "tpfa",
+    **discretisation_options: Any,
 ) -> Problem:
     """The "islands" problem of section 5.4.1 on an ``n x n`` grid (100 x 100 in the thesis).
 
     10 x 10 m, 64 islands of permeability ``contrast * k_matrix``, 1 cP, Neumann inflow of
     5000 m^3/day through the left side, 50 bar on the right. ``mobility`` (N,) multiplies ``K``
-    (for a sequence of IMPES pressure matrices).
+    (for a sequence of IMPES pressure matrices). ``discretisation`` ``"fem"`` or ``"sph"`` builds
+    the same problem with :func:`~meshless_plugin.pc.discretisations.problem_operator` (keyword
+    options such as ``fem_cell`` or ``smoothing_factor`` are passed on).
     """
     comm = comm if comm is not None else MPI.COMM_WORLD
     shape, lengths = (n, n), (10.0, 10.0)
@@ -318,12 +325,27 @@ def create_islands_problem(
     K = np.where(lab >= 0, contrast, 1.0) * k_matrix_md * DARCY_M2_PER_MD
     Keff = K if mobility is None else K * mobility
     dir_, neu = _bc_islands(lengths)
+    if discretisation != "tpfa" or discretisation_options:
+        from .discretisations import problem_operator
+
+        return problem_operator(discretisation, shape, lengths, Keff, (dir_, neu), comm,
+                                scale=1.0e-3 / (k_matrix_md * DARCY_M2_PER_MD), labels=lab, K_data=K,
+                                name="islands", extra={"contrast": contrast}, **discretisation_options)
     A, b = assemble_cartesian_tpfa(shape, lengths, Keff, comm, dirichlet=dir_, neumann=neu,
                                    scale=1.0e-3 / (k_matrix_md * DARCY_M2_PER_MD))
     r0, r1 = A.getOwnershipRange()
     rows = np.arange(r0, r1)
     return Problem(A, b, cell_centres(shape, lengths, rows), K[rows], lab[rows], "islands", shape, n * n,
                    {"lengths": lengths, "contrast": contrast})
+
+
+#: fracture lengths (fractions of the domain size) of the generator configurations
+FRACTURE_CONFIGS: dict[str, dict[str, float]] = {
+    "default": {"min_len": 0.15, "max_len": 0.45},
+    "thesis": {"min_len": 0.03, "max_len": 0.10},
+}
+#: the thesis-like configuration of section 5.4.2 (277 fracture cells for 30 fractures on 100 x 100)
+THESIS_FRACTURES: dict[str, Any] = {"n_fractures": 30, "seed": 3, "config": "thesis"}
 
 
 def _fracture_segments(n_fractures: int, lengths: Sequence[float], seed: int, min_len: float, max_len: float):
@@ -347,9 +369,10 @@ def create_fractured_problem(
     seed: int = 3,
     k_matrix_md: float = 1.0,
     aperture_fraction: float = 0.01,
-    min_len: float = 0.15,
-    max_len: float = 0.45,
+    min_len: float | None = None,
+    max_len: float | None = None,
     mobility: npt.NDArray[np.float64] | None = None,
+    config: str = "default",
 ) -> Problem:
     """The fractured reservoir of section 5.4.2: ``n_fractures`` random fractures on an ``n x n`` grid.
 
@@ -360,8 +383,25 @@ def create_fractured_problem(
     different fractures in the same matrix cell are connected with ``T = K_f a / (mu h)``.
     ``K_f = contrast * K_m``, aperture ``a = aperture_fraction * h``. Boundary conditions as in the
     islands problem.
+
+    Parameters
+    ----------
+    min_len, max_len : fracture lengths, uniform in ``[min_len, max_len]`` times the domain size
+        (default: from ``config``)
+    config : ``"default"`` (lengths 0.15-0.45: 1178 fracture cells on 100 x 100) or ``"thesis"``
+        (:data:`THESIS_FRACTURES`, lengths 0.03-0.10: 277 fracture cells on 100 x 100 with the
+        default seed, i.e. the 10277 x 10277 matrix of section 5.4.2, and 56 fracture pieces after
+        a 10 x 10 grid partition, Fig. 5.6 shows 57)
+
+    ``extra`` holds ``n_fracture_cells``, ``fracture_host_cell`` (the matrix cell of every
+    fracture cell), ``fracture_id`` (its fracture) and ``segments``; see :func:`fracture_groups`
+    for the fracture pieces of ``Z_db-f``.
     """
     comm = comm if comm is not None else MPI.COMM_WORLD
+    if config not in FRACTURE_CONFIGS:
+        raise ValueError(f"unknown fractured-problem config {config!r}: use {sorted(FRACTURE_CONFIGS)}")
+    min_len = FRACTURE_CONFIGS[config]["min_len"] if min_len is None else min_len
+    max_len = FRACTURE_CONFIGS[config]["max_len"] if max_len is None else max_len
     shape, lengths = (n, n), (10.0, 10.0)
     mu = 1.0e-3
     h = lengths[0] / n
@@ -428,7 +468,66 @@ def create_fractured_problem(
     lab = np.concatenate([np.full(ncell, -1), fr_id])
     return Problem(A, b, allx[rows], allK[rows], lab[rows].astype(np.int64), "fractures", shape, ncell,
                    {"lengths": lengths, "contrast": contrast, "n_fracture_cells": nf,
-                    "fracture_host_cell": fr_cell, "segments": (p0, p1)})
+                    "fracture_host_cell": fr_cell, "fracture_id": fr_id, "segments": (p0, p1),
+                    "config": config})
+
+
+def fracture_groups(
+    problem: Problem,
+    parts: npt.NDArray[np.int64] | None = None,
+    n_groups: int | str | None = None,
+) -> npt.NDArray[np.int64]:
+    """Groups of fracture cells for the fracture-based deflation ``Z_db-f`` of section 5.4.2.
+
+    A *piece* is the part of one fracture inside one grid subdomain (``parts``: the subdomain of
+    every owned unknown, fracture cells included; with a partition aligned with the cells, e.g.
+    ``m x m`` boxes of the domain, a fracture cell, whose midpoint lies in its host cell, gets the
+    subdomain of its host cell). The groups are
+
+    - ``n_groups=None``: the pieces themselves (Fig. 5.6: 57 fracture subdomains with 100 grid
+      subdomains);
+    - ``n_groups="fractures"``: one group per fracture (``parts`` ignored), as ``Z_1``;
+    - an integer: the pieces merged into ``n_groups`` sets by Ward clustering of the piece
+      centroids (every piece stays whole; fewer groups if there are fewer pieces).
+
+    Returns the group of every owned unknown, ``-1`` on matrix cells; the labels are ``0..f-1`` and
+    the same for any number of ranks (the clustering is done redundantly on every rank on the
+    gathered piece centroids).
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    comm = problem.A.getComm().tompi4py()
+    fid = problem.labels
+    frac = fid >= 0
+    out = np.full(fid.size, -1, dtype=np.int64)
+    if n_groups == "fractures":
+        out[frac] = fid[frac]
+        return out
+    raise_collectively(comm, None if parts is not None else "fracture_groups: pieces need the grid parts")
+    parts = np.asarray(parts, np.int64)
+    raise_collectively(
+        comm,
+        None if parts.size == fid.size else f"parts has {parts.size} labels for {fid.size} owned unknowns",
+    )
+    n_parts = int(comm.allreduce(int(parts.max()) + 1 if parts.size else 0, op=MPI.MAX))
+    key = fid[frac] * n_parts + parts[frac]
+    keys = np.unique(np.concatenate(comm.allgather(np.unique(key))))
+    piece = np.searchsorted(keys, key)
+    npc = keys.size
+    if n_groups is None or int(n_groups) >= npc:
+        out[frac] = piece
+        return out
+    X = problem.coordinates[frac]
+    s = np.zeros((npc, X.shape[1]))
+    np.add.at(s, piece, X)
+    c = np.bincount(piece, minlength=npc).astype(float)
+    s = comm.allreduce(s, op=MPI.SUM)
+    c = comm.allreduce(c, op=MPI.SUM)
+    tree = linkage(s / c[:, None], method="ward")
+    cluster = fcluster(tree, int(n_groups), criterion="maxclust") - 1
+    _, cluster = np.unique(cluster, return_inverse=True)
+    out[frac] = cluster[piece]
+    return out
 
 
 def load_spe10_permeability(layers: Sequence[int] | int = 85, directory: str = SPE10_DIR) -> npt.NDArray[np.float64]:
@@ -450,12 +549,15 @@ def create_spe10_problem(
     mobility: npt.NDArray[np.float64] | None = None,
     directory: str = SPE10_DIR,
     kx: npt.NDArray[np.float64] | None = None,
+    discretisation: str = "tpfa",
+    **discretisation_options: Any,
 ) -> Problem:
     """SPE10 model 2 pressure system on one layer (2D, 60 x 220) or several layers (3D).
 
     Boundary conditions as in section 5.4.1 (inflow 5000 m^3/day on ``xmin``, 50 bar on ``xmax``),
     1 cP; the permeability is ``kx`` (isotropic, as ``kx = ky``; ``kz`` is used in 3D).
     ``kx`` may be passed in (an ``(60, 220, nl)`` array in mD) to skip reading the files.
+    ``discretisation`` ``"fem"`` or ``"sph"``: as in :func:`create_islands_problem`.
     """
     comm = comm if comm is not None else MPI.COMM_WORLD
     single = isinstance(layers, int)
@@ -471,6 +573,13 @@ def create_spe10_problem(
         K = kx.ravel() * DARCY_M2_PER_MD
     Keff = K if mobility is None else K * mobility
     dir_, neu = _bc_islands(lengths)
+    if discretisation != "tpfa" or discretisation_options:
+        from .discretisations import problem_operator
+
+        return problem_operator(discretisation, shape, lengths, Keff, (dir_, neu), comm,
+                                scale=1.0e-3 / DARCY_M2_PER_MD, K_data=K, name="spe10",
+                                labels=np.where(K > 10 * np.exp(np.log(K).mean()), 0, -1),
+                                **discretisation_options)
     A, b = assemble_cartesian_tpfa(shape, lengths, Keff, comm, dirichlet=dir_, neumann=neu,
                                    scale=1.0e-3 / DARCY_M2_PER_MD)
     r0, r1 = A.getOwnershipRange()

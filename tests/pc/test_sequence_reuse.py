@@ -187,3 +187,140 @@ def test_symmetry_detected_when_not_declared(sequence):
     clean()
     for o in (ksp, A, Z):
         o.destroy()
+
+
+def _nonsymmetric(A):
+    """``A`` plus an upwind-like coupling to the next row: no longer symmetric."""
+    A = A.copy()
+    r0, r1 = A.getOwnershipRange()
+    N = A.getSize()[0]
+    d = A.getDiagonal().getArray().copy()
+    A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+    A.setOption(PETSc.Mat.Option.SYMMETRY_ETERNAL, False)
+    A.setOption(PETSc.Mat.Option.SYMMETRIC, False)
+    for i in range(r0, min(r1, N - 1)):
+        A.setValue(i, i + 1, -1e-3 * abs(d[i - r0]), addv=PETSc.InsertMode.ADD_VALUES)
+    A.assemble()
+    return A
+
+
+@pytest.mark.parametrize("variant", ["bnn", "adef1", "adef2"])
+def test_dense_coarse_path_equals_coarse_ksp(sequence, variant):
+    """The redundant dense factorisation of ``E`` (default for small spaces) gives the same
+    ``apply`` and ``applyTranspose`` as the coarse KSP (``-deflation_coarse_dense_max 0``), on a
+    non-symmetric matrix."""
+    pr, _ = sequence
+    A = _nonsymmetric(pr.A)
+    Z = physics_vectors(pr.labels, comm)
+    x = A.createVecLeft()
+    x.setArray(np.random.default_rng(comm.rank + 7).random(x.getLocalSize()))
+    out = {}
+    for dmax in (1000, 0):
+        ctx = DeflationPC(Z=Z, variant=variant)
+        ksp, clean = _ksp(A, ctx, {"deflation_pc_type": "jacobi", "deflation_coarse_dense_max": dmax},
+                          f"dn{variant}{dmax}_")
+        ksp.setOperators(A)
+        ksp.setUp()
+        assert ctx.dense is (dmax > 0)
+        y, yt = x.duplicate(), x.duplicate()
+        ksp.getPC().apply(x, y)
+        ksp.getPC().applyTranspose(x, yt)
+        out[dmax] = (y, yt)
+        clean()
+        ksp.destroy()
+    for a, b in zip(out[1000], out[0]):
+        d = a.copy()
+        d.axpy(-1.0, b)
+        assert d.norm() <= 1e-10 * b.norm()
+        d.destroy()
+    for o in (A, Z, x, *out[1000], *out[0]):
+        o.destroy()
+
+
+@pytest.mark.parametrize("dmax", [1000, 0])
+def test_singular_coarse_matrix_raises(sequence, dmax):
+    """``E = Z^T A Z`` singular (a pure-Neumann operator and ``Z`` = constants: ``E`` is a sum of
+    rounding errors, not an exact zero) is a PETSc error at set-up, on the dense path and with the
+    coarse KSP (PETSc's LU; in parallel MUMPS has its own null-pivot test, not ours)."""
+    if dmax == 0 and comm.size > 1:
+        pytest.skip("the parallel coarse KSP factorises with MUMPS, which applies its own pivot test")
+    pr, _ = sequence
+    A = pr.A.copy()
+    one = A.createVecRight()
+    one.set(1.0)
+    rs = A.createVecLeft()
+    A.mult(one, rs)
+    d = A.getDiagonal()
+    d.axpy(-1.0, rs)  # rows now sum to zero: A 1 = 0
+    A.setDiagonal(d)
+    Z = physics_vectors(np.zeros(pr.labels.shape, dtype=np.int64), comm)
+    ctx = DeflationPC(Z=Z)
+    ksp, clean = _ksp(A, ctx, {"deflation_coarse_dense_max": dmax}, f"sing{dmax}_")
+    ksp.setOperators(A)
+    with pytest.raises(PETSc.Error):
+        ksp.setUp()
+    clean()
+    for o in (ksp, A, Z, one, rs, d):
+        o.destroy()
+
+
+def test_inner_rebuild_ratio(sequence):
+    """``-deflation_inner_rebuild_ratio r``: the lagged inner PC is set up again once a solve needs
+    more than r times the applications of the first solve after its set-up; a huge r never
+    rebuilds; r < 1 is an error."""
+    pr, seq = sequence
+    builds, its = {}, {}
+    for r in (1.0, 100.0):
+        ctx = DeflationPC(labels=pr.labels)
+        ksp, clean = _ksp(pr.A, ctx, {"deflation_space": "physics", "deflation_pc_type": "hypre",
+                                      "deflation_inner_rebuild_ratio": r}, f"rr{int(r)}_")
+        x = pr.b.duplicate()
+        its[r] = []
+        for q in [pr] + seq:
+            ksp.setOperators(q.A)
+            ksp.solve(q.b, x)
+            assert ksp.getConvergedReason() > 0
+            its[r].append(ksp.getIterationNumber())
+        builds[r] = ctx.inner_builds
+        clean()
+        ksp.destroy()
+        x.destroy()
+    assert builds[100.0] == 1
+    assert max(its[100.0][1:]) > its[100.0][0]  # the lagged hypre needs more iterations ...
+    assert builds[1.0] > 1  # ... so r = 1 sets it up again
+    ctx = DeflationPC(labels=pr.labels)
+    ksp, clean = _ksp(pr.A, ctx, {"deflation_space": "physics", "deflation_inner_rebuild_ratio": 0.5}, "rrbad_")
+    ksp.setOperators(pr.A)
+    with pytest.raises(PETSc.Error):
+        ksp.setUp()
+    clean()
+    ksp.destroy()
+
+
+def test_sor_inner_follows_a_refilled_operator(sequence):
+    """With SOR inside and a private operator copy (``inner_copy``), refilling the copy must not
+    leave SOR with the old inverse diagonal (PETSc 3.22's MatCopy keeps it: SOR returns inf):
+    the inner application equals that of a fresh SOR on the new matrix."""
+    pr, seq = sequence
+    ctx = DeflationPC(labels=pr.labels)
+    ksp, clean = _ksp(pr.A, ctx, {"deflation_space": "physics", "deflation_pc_type": "sor",
+                                  "deflation_inner_copy": 1}, "sorcopy_")
+    x = pr.b.duplicate()
+    ksp.setOperators(pr.A)
+    ksp.solve(pr.b, x)
+    ksp.setOperators(seq[-1].A)
+    ksp.solve(seq[-1].b, x)
+    assert ksp.getConvergedReason() > 0
+    fresh = PETSc.PC().create(comm=pr.A.getComm())
+    fresh.setType("sor")
+    fresh.setOperators(seq[-1].A)
+    fresh.setUp()
+    u, v, w = x.duplicate(), x.duplicate(), x.duplicate()
+    u.setArray(np.random.default_rng(comm.rank).random(u.getLocalSize()))
+    ctx._inner.apply(u, v)
+    fresh.apply(u, w)
+    w.axpy(-1.0, v)
+    assert np.isfinite(v.norm()) and w.norm() <= 1e-12 * v.norm()
+    clean()
+    for o in (ksp, x, fresh, u, v, w):
+        o.destroy()
