@@ -9,12 +9,13 @@
 #
 # A dolfinx P1 discretisation of $-\nabla\cdot(K\nabla p) = 0$ on layer 85 of SPE10 model 2
 # (60 x 220 cells of 6.096 m x 3.048 m, $K$ = `kx`, cell-wise), $p = 1$ on the left and $p = 0$ on
-# the right. The linear system is solved with CG twice: once preconditioned by hypre BoomerAMG, once
-# by the two-level meshless multiscale method MsMBM of [Thesis]_ Eqs. (5.49)-(5.51): the
+# the right. The linear system is solved with CG three times: preconditioned by hypre BoomerAMG,
+# by the two-level meshless multiscale method MsMBM of [Thesis]_ Eqs. (5.49)-(5.51) (the
 # prolongation of Eqs. (5.32)-(5.34) from a lattice of coarse points to the mesh nodes, $R = P^T$,
-# a Galerkin coarse matrix solved by LU, SOR pre- and post-smoothing.
+# a Galerkin coarse matrix solved by LU, SOR pre- and post-smoothing), and by the deflation PC of
+# Algorithm 2 (Eqs. (5.16)-(5.23)) with subdomain vectors (5.24) around a PETSc GAMG.
 #
-# The only difference between the two runs is `petsc_options`. Both attach the node coordinates to
+# The only difference between the runs is `petsc_options`. All attach the node coordinates to
 # the PC (`set_coordinates`), which hypre ignores.
 #
 # Run: `./setup.sh -- python demos/demo_spe10_pc.py` (or under `mpirun -n 2`).
@@ -69,6 +70,14 @@ runs = {
     "hypre": {**common, "pc_type": "hypre"},
     "MsMBM": {**common, "pc_type": "python", "pc_python_type": "meshless_plugin.pc.MultiscalePC",
               "ms_pc_type": "sor"},
+    # deflation (Algorithm 2) with 16 subdomain vectors (5.24) around smoothed-aggregation GAMG
+    # with one incomplete-Cholesky sweep per level (block Jacobi ICC in parallel)
+    "Deflation+GAMG": {**common, "pc_type": "python", "pc_python_type": "meshless_plugin.pc.DeflationPC",
+                       "deflation_space": "subdomain", "deflation_n_parts": 16,
+                       "deflation_pc_type": "gamg", "deflation_pc_gamg_threshold": 0.02,
+                       "deflation_pc_gamg_agg_nsmooths": 1, "deflation_mg_levels_ksp_type": "richardson",
+                       "deflation_mg_levels_pc_type": "bjacobi", "deflation_mg_levels_sub_pc_type": "icc",
+                       "deflation_mg_levels_ksp_max_it": 1},
 }
 solutions = {}
 for name, options in runs.items():
@@ -80,11 +89,11 @@ for name, options in runs.items():
     its = problem.solver.getIterationNumber()
     reason = problem.solver.getConvergedReason()
     if comm.rank == 0:
-        print(f"{name:6s}: {its:3d} CG iterations (reason {reason}), {t:.3f} s (assembly + set-up + solve)")
+        print(f"{name:14s}: {its:3d} CG iterations (reason {reason}), {t:.3f} s (assembly + set-up + solve)")
     solutions[name] = ph.x.array.copy()
-diff = comm.allreduce(np.abs(solutions["hypre"] - solutions["MsMBM"]).max(), op=MPI.MAX)
+diff = comm.allreduce(max(np.abs(solutions["hypre"] - s).max() for s in solutions.values()), op=MPI.MAX)
 if comm.rank == 0:
-    print(f"max |p_hypre - p_MsMBM| = {diff:.2e}")
+    print(f"max |p_hypre - p_other| over the other PCs = {diff:.2e}")
 # -
 
 # Plot the pressure (serial only):

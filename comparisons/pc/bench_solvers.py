@@ -46,9 +46,11 @@ PY = {"pc_type": "python"}
 # of the thesis, reused); -pc_gamg_recompute_esteig 0 keeps the Chebyshev bounds too
 GAMG_SA = {"pc_type": "gamg", "pc_gamg_agg_nsmooths": 1, "pc_gamg_threshold": 0.05,
            "mg_levels_ksp_max_it": 1, "pc_gamg_reuse_interpolation": 1, "pc_gamg_recompute_esteig": 0}
-# the same aggregation with a 2 % threshold and one incomplete-Cholesky (block Jacobi in parallel)
-# application as smoother
-GAMG_ICC = {"pc_type": "gamg", "pc_gamg_agg_nsmooths": 1, "pc_gamg_threshold": 0.02,
+# the same aggregation with a 1 % threshold and one incomplete-Cholesky (block Jacobi in parallel)
+# sweep as smoother, prolongators reused over a sequence (threshold chosen from 0.01-0.05 and the
+# smoother from SOR/Chebyshev/ICC on these problems; SOR is unusable over a refilled matrix in
+# PETSc 3.22 without the re-assembly below)
+GAMG_ICC = {"pc_type": "gamg", "pc_gamg_agg_nsmooths": 1, "pc_gamg_threshold": 0.01,
             "mg_levels_ksp_type": "richardson", "mg_levels_pc_type": "bjacobi", "mg_levels_sub_pc_type": "icc",
             "mg_levels_ksp_max_it": 1, "pc_gamg_reuse_interpolation": 1}
 HYPRE_HMIS = {"pc_type": "hypre", "pc_hypre_boomeramg_coarsen_type": "HMIS",

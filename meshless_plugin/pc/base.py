@@ -161,6 +161,8 @@ class PCBase:
             obj = getattr(self, name, None)
             if obj is None:
                 continue
+            if isinstance(obj, dict):
+                obj = list(obj.values())
             if isinstance(obj, (list, tuple)):
                 for o in obj:
                     if o is not None:

@@ -190,10 +190,11 @@ class DeflationPC(PCBase):
     - over a sequence of matrices: ``inner_lag`` (1: set the inner PC up for every matrix; k: every
       k-th; 0: the first only, as ``reuse_inner``), ``inner_rebuild_ratio`` (0 = off; r >= 1: set
       the inner PC up again when a solve needed more than r times the inner applications of the
-      first solve after its last set-up, i.e. lag while the lagged AMG still pays), ``inner_copy`` (default: on for GAMG; the inner
-      PC works on a private copy of the operator, refilled per matrix, so that
+      first solve after its last set-up, i.e. lag while the lagged AMG still pays), ``inner_copy``
+      (true: the inner PC works on a private copy of the operator, refilled per matrix, so that
       ``-deflation_pc_gamg_reuse_interpolation`` keeps its prolongators even when every solve
-      passes a new Mat);
+      passes a new Mat; default for GAMG: the copy is made once the caller passes a different
+      Mat, none while one Mat is refilled in place; false: never);
     - ``symmetric``: use ``A Z`` for ``A^T Z`` (default: ``MatIsSymmetricKnown``, else checked once
       on ``Z``: ``||A^T Z - A Z|| <= 1e-12 ||A Z||``).
 
@@ -205,7 +206,7 @@ class DeflationPC(PCBase):
 
     _prefix = "deflation_"
     _owned = ("_Z", "_AZ", "_E", "_coarse", "_inner", "_cv", "_cv2", "_w", "_t", "_Ain", "_AtZ", "_cv3",
-              "_toall", "_cfull")
+              "_toall", "_cfull", "_cols_is", "_rows_is", "_sub", "_subvec")
     #: zero-pivot test of ``E``: a pivot ``|U_jj|`` at most this times ``sum_i |A_ii| Z_ij^2`` (the
     #: size of the terms that make up ``E_jj``) is zero (cancellation, as in ``Z^T A Z`` with
     #: ``A Z = 0``)
@@ -290,10 +291,15 @@ class DeflationPC(PCBase):
             return
         self._inner.setType("sor")
         self._inner.setFromOptions()
-        if o.getBool("inner_copy", self._inner.getType() == "gamg"):
-            # the inner PC keeps its own copy of the operator, refilled on update, so that a PC
-            # which can reuse its set-up on the same matrix (GAMG: -pc_gamg_reuse_interpolation)
-            # sees one matrix with one nonzero pattern through the whole sequence
+        # a PC which can reuse its set-up on the same matrix (GAMG: -pc_gamg_reuse_interpolation)
+        # must see one matrix with one nonzero pattern through the whole sequence: with
+        # inner_copy it works on a private copy of the operator, refilled on update; by default
+        # (GAMG) the copy is made only once the caller passes a different Mat, because a second
+        # copy of the matrix costs memory bandwidth in every application (10-20 % here)
+        self._copy_mode = ("always" if o.getBool("inner_copy") else "never") if o.hasName("inner_copy") \
+            else ("auto" if self._inner.getType() == "gamg" else "never")
+        self._inner_handle = P_mat.handle
+        if self._copy_mode == "always":
             self._Ain = P_mat.copy()
             self._inner.setOperators(self._Ain, self._Ain)
         self._inner.setUp()
@@ -324,6 +330,9 @@ class DeflationPC(PCBase):
         self.dense_max = o.getInt("coarse_dense_max", 1000)
         self.dense = self._Z.getSize()[1] <= self.dense_max
         self._toall = self._cfull = None
+        self._rows = None
+        if self.variant == "bnn":
+            self._compress()
         if self.dense:
             if self._mpi.size > 1:  # the whole coarse vector on every rank
                 probe = self._E.createVecRight()
@@ -347,6 +356,8 @@ class DeflationPC(PCBase):
         slow = self.rebuild_ratio > 0 and last > self.rebuild_ratio * self._fresh_applications
         if self.variant == "petsc" or slow or (self.inner_lag > 0 and self._since_inner >= self.inner_lag):
             self._inner.setReusePreconditioner(False)
+            if self._Ain is None and self._copy_mode == "auto" and P_mat.handle != self._inner_handle:
+                self._Ain = P_mat.copy()  # from now on the inner PC keeps one Mat
             if self._Ain is not None:  # same Mat object, same nonzero state: GAMG reuses its P
                 P_mat.copy(self._Ain, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
                 # PETSc 3.22: MatCopy into an assembled SeqAIJ keeps SOR's cached inverse diagonal
@@ -355,6 +366,7 @@ class DeflationPC(PCBase):
                 self._inner.setOperators(self._Ain, self._Ain)
             else:
                 self._inner.setOperators(A, P_mat)
+                self._inner_handle = P_mat.handle
             self._inner.setUp()
             self.inner_builds += 1
             self._since_inner = 0
@@ -373,12 +385,69 @@ class DeflationPC(PCBase):
         self._E.stateIncrease()  # the coarse LU is refactorised
         if self._AtZ is not None:
             P_mat.transposeMatMult(self._Z, result=self._AtZ)
+        self._refresh_compressed()
         self._coarse.setOperators(self._E)
         if self.dense:
             self._refresh_dense(P_mat)
         else:
             self._coarse.getPC().setFactorPivot(zeropivot=self.PIVOT_TOL * self._term_scale(P_mat).min())
             check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
+
+    def _compress(self) -> None:
+        """Submatrices of ``Z``, ``A Z`` (and ``A^T Z``) on the rows where they have entries.
+
+        A physics or subdomain space touches a few per cent of the rows (the fractures and their
+        neighbours); applying ``A Z`` or ``Z`` to the whole vector costs a pass over all rows each
+        time, which with a cheap inner AMG is a noticeable part of an application. Used by
+        ``bnn`` when the supports cover at most half of the rows (on every rank).
+        """
+        self._rows = None
+        mats = {"z": self._Z, "az": self._AZ}
+        if self._AtZ is not None:
+            mats["atz"] = self._AtZ
+        nloc = self._Z.getLocalSize()[0]
+        rows = {k: np.flatnonzero(np.diff(local_csr(M).indptr)).astype(PETSc.IntType) for k, M in mats.items()}
+        if not self._mpi.allreduce(max(len(r) for r in rows.values()) <= nloc // 2, op=MPI.LAND):
+            return
+        r0 = self._Z.getOwnershipRange()[0]
+        c0, c1 = self._Z.getOwnershipRangeColumn()
+        comm = self._Z.getComm()
+        self._cols_is = PETSc.IS().createStride(c1 - c0, c0, 1, comm=comm)
+        self._rows_is = {k: PETSc.IS().createGeneral(r0 + r, comm=comm) for k, r in rows.items()}
+        self._sub = {k: M.createSubMatrix(self._rows_is[k], self._cols_is) for k, M in mats.items()}
+        self._subvec = {k: self._sub[k].createVecLeft() for k in mats}
+        self._rows = rows
+
+    def _refresh_compressed(self) -> None:
+        if self._rows is None:
+            return
+        for k, M in (("az", self._AZ), ("atz", self._AtZ)):
+            if k in self._sub:
+                M.createSubMatrix(self._rows_is[k], self._cols_is, submat=self._sub[k])
+
+    def _apply_bnn_compressed(self, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        """``bnn`` as in :meth:`apply`, with the fine-level products restricted to the supports."""
+        rows, sub, vec = self._rows, self._sub, self._subvec
+        zx, c, ztat = self._cv3, self._cv2, self._cv
+        r = x.getArray(readonly=True)
+        vec["z"].setArray(r[rows["z"]])
+        sub["z"].multTranspose(vec["z"], zx)  # Z^T r
+        self._csolve(zx, c)
+        sub["az"].mult(c, vec["az"])
+        with self._w as w:
+            w[:] = r
+            w[rows["az"]] -= vec["az"].getArray(readonly=True)  # P_2 r, Eq. (5.20)
+        self._inner.apply(self._w, self._t)  # t = M^{-1} P_2 r
+        t = self._t.getArray(readonly=True)
+        k = "atz" if "atz" in sub else "az"
+        vec[k].setArray(t[rows[k]])
+        sub[k].multTranspose(vec[k], ztat)
+        ztat.aypx(-1.0, zx)  # Z^T (r - A t)
+        self._csolve(ztat, c)
+        sub["z"].mult(c, vec["z"])
+        with y as ya:
+            ya[:] = t
+            ya[rows["z"]] += vec["z"].getArray(readonly=True)  # t + Q (r - A t), Eq. (5.18)
 
     def _term_scale(self, A: PETSc.Mat) -> npt.NDArray[np.float64]:
         """``sum_i |A_ii| Z_ij^2`` per column ``j``: the size of the terms summed into ``E_jj``."""
@@ -449,6 +518,8 @@ class DeflationPC(PCBase):
             w.aypx(-1.0, x)  # P_2 r, Eq. (5.20)
             self._inner.apply(w, t)
             self._Z.multAdd(c, t, y)  # M^{-1} P_2 r + Q r
+        elif self._rows is not None:  # bnn on the row supports of Z and A Z (sparse spaces)
+            self._apply_bnn_compressed(x, y)
         else:  # bnn: one product with Z, Z^T, A Z and (A Z)^T each, no product with A
             self._Z.multTranspose(x, zx)  # Z^T r
             self._csolve(zx, c)

@@ -148,20 +148,23 @@ def test_inner_lag(sequence, lag, builds, in_place):
 
 
 def test_inner_gamg_reuses_its_hierarchy(sequence):
-    """With GAMG as inner PC the PC keeps a private copy of the operator, refilled per matrix, so
-    ``-pc_gamg_reuse_interpolation`` sees one matrix with one pattern although the caller passes a
-    new Mat each time; the copy holds the current values."""
+    """With GAMG as inner PC the PC keeps a private copy of the operator once the caller passes a
+    new Mat, refilled per matrix, so ``-pc_gamg_reuse_interpolation`` sees one matrix with one
+    pattern although the caller passes a new Mat each time; the copy holds the current values."""
     pr, seq = sequence
     ctx = DeflationPC(labels=pr.labels)
     ksp, clean = _ksp(pr.A, ctx, {"deflation_space": "physics", "deflation_pc_type": "gamg",
                                   "deflation_pc_gamg_threshold": 0.05,
                                   "deflation_pc_gamg_reuse_interpolation": 1}, "gre_")
     x = pr.b.duplicate()
-    for q in seq:
+    for k, q in enumerate(seq):
         ksp.setOperators(q.A)
         ksp.solve(q.b, x)
         assert ksp.getConvergedReason() > 0 and ksp.getIterationNumber() <= 40
         Ain, _ = ctx._inner.getOperators()
+        if k == 0:  # the first matrix: no copy yet
+            assert ctx._Ain is None and Ain.handle == q.A.handle
+            continue
         assert Ain.handle == ctx._Ain.handle and Ain.handle != q.A.handle
         D = Ain.copy()
         D.axpy(-1.0, q.A, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
@@ -323,4 +326,27 @@ def test_sor_inner_follows_a_refilled_operator(sequence):
     assert np.isfinite(v.norm()) and w.norm() <= 1e-12 * v.norm()
     clean()
     for o in (ksp, x, fresh, u, v, w):
+        o.destroy()
+
+
+def test_inner_gamg_without_copy_when_refilled_in_place(sequence):
+    """A caller refilling one Mat in place: GAMG inside needs no private copy (it sees one Mat
+    with one pattern anyway); every solve converges with the inner PC on the caller's Mat."""
+    pr, seq = sequence
+    ctx = DeflationPC(labels=pr.labels)
+    ksp, clean = _ksp(pr.A, ctx, {"deflation_space": "physics", "deflation_pc_type": "gamg",
+                                  "deflation_pc_gamg_threshold": 0.05,
+                                  "deflation_pc_gamg_reuse_interpolation": 1}, "grin_")
+    B = pr.A.copy()
+    x = pr.b.duplicate()
+    for q in [pr] + seq:
+        q.A.copy(B, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        B.assemble()
+        ksp.setOperators(B)
+        ksp.solve(q.b, x)
+        assert ksp.getConvergedReason() > 0 and ksp.getIterationNumber() <= 40
+        assert ctx._Ain is None and ctx._inner.getOperators()[0].handle == B.handle
+    assert ctx.inner_builds == len(seq) + 1
+    clean()
+    for o in (ksp, x, B):
         o.destroy()
