@@ -38,12 +38,8 @@ def energy_vs_radius() -> None:
             sc = plates(AL, 100.0, True, 0.5e-3, 1e-3, R, 1e-4, corr)
             st = sc.state
             it = LeapfrogIntegrator(sc)
-            E0 = it.energy().total
             P0 = np.sum(st.m * st.v[:, 0])
-            drift = 0.0
-            while st.t < 0.6e-6:
-                it.step()
-                drift = max(drift, abs(it.energy().total - E0) / E0)
+            drift = it.run_until(0.6e-6)
             print(f"   R/dx = {R / 1e-4:3.0f} correction = {corr!s:5}: drift {drift:.3%}, "
                   f"axial momentum {np.sum(st.m * st.v[:, 0]) / P0 - 1:+.1e}")
 

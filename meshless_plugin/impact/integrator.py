@@ -116,6 +116,16 @@ class LeapfrogIntegrator:
         self.dt = min(sc.stable_dt(bounds), 1.1 * dt, self.dt_max)
         return dt
 
+    def run_until(self, t_end: float) -> float:
+        """Step until ``t >= t_end``; returns the largest relative drift ``|E - E_0| / E_0`` of the
+        total energy (2.53)-(2.54) over the steps taken."""
+        E0 = self.energy().total
+        drift = 0.0
+        while self.scheme.state.t < t_end:
+            self.step()
+            drift = max(drift, abs(self.energy().total - E0) / E0)
+        return drift
+
     def energy(self) -> EnergyBalance:
         """Energy balance (2.53)-(2.54) plus the penalty energy of contact."""
         st = self.scheme.state

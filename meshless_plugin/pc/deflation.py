@@ -322,8 +322,9 @@ class DeflationPC(PCBase):
                 self._AtZ.destroy()
                 self._AtZ = None
         self._mpi = pc.comm.tompi4py()
+        scale = self._term_scale(P_mat)
         self._coarse = create_coarse_solver(self._E, prefix + "coarse_", parent=pc,
-                                            zeropivot=self.PIVOT_TOL * self._term_scale(P_mat).min())
+                                            zeropivot=self.PIVOT_TOL * scale.min())
         # a small E is factorised densely and redundantly on every rank: the application then
         # needs two reductions of d numbers and no coarse KSP (which with MUMPS in parallel costs
         # more than the products with Z); larger spaces use the coarse KSP
@@ -338,7 +339,7 @@ class DeflationPC(PCBase):
                 probe = self._E.createVecRight()
                 self._toall, self._cfull = PETSc.Scatter.toAll(probe)
                 probe.destroy()
-            self._refresh_dense(P_mat)
+            self._refresh_dense(P_mat, scale)
         else:
             check_coarse_solver(self._coarse, "deflation coarse matrix E = Z^T A Z")
         self._cv, self._cv2 = self._E.createVecs()
@@ -461,10 +462,10 @@ class DeflationPC(PCBase):
             self._mpi.Allreduce(MPI.IN_PLACE, out, op=MPI.SUM)
         return out
 
-    def _refresh_dense(self, A: PETSc.Mat) -> None:
+    def _refresh_dense(self, A: PETSc.Mat, scale: npt.NDArray[np.float64] | None = None) -> None:
         """The LU factors of ``E`` on every rank; a (numerically) zero pivot raises on all ranks
         alike (the same ``E`` everywhere)."""
-        scale = self._term_scale(A)
+        scale = self._term_scale(A) if scale is None else scale
         E = gather_dense(self._E)
         ok = bool(np.isfinite(E).all()) and bool((scale > 0).all())
         if ok:

@@ -138,12 +138,8 @@ def test_total_energy_conserved_axisymmetric(opts):
     sc = _plates(100.0, True, L_fl=0.5e-3, L_tg=1e-3, R=2e-3, **opts)
     st = sc.state
     it = LeapfrogIntegrator(sc)
-    E0 = it.energy().total
     P0 = np.sum(st.m * st.v[:, 0])
-    drift = 0.0
-    while st.t < 0.6e-6:
-        it.step()
-        drift = max(drift, abs(it.energy().total - E0) / E0)
+    drift = it.run_until(0.6e-6)
     assert drift < 5e-3  # measured 0.30 %
     assert abs(np.sum(st.m * st.v[:, 0]) - P0) < 1e-3 * abs(P0)  # measured 1.9e-4
     assert (st.x[:, 1] > 0.0).all()

@@ -51,12 +51,8 @@ def test_total_energy_conserved_over_elastic_impact(opts):
     sc, dx = _bar(3, 100.0, across=3, L_fl=1e-3, L_tg=2e-3, **opts)
     st = sc.state
     it = LeapfrogIntegrator(sc)
-    E0 = it.energy().total
     P0 = np.sum(st.m * st.v[:, 0])
-    drift = 0.0
-    while st.t < 1.2e-6:
-        it.step()
-        drift = max(drift, abs(it.energy().total - E0) / E0)
+    drift = it.run_until(1.2e-6)
     assert drift < 5e-3
     assert abs(np.sum(st.m * st.v[:, 0]) - P0) < 1e-9 * abs(P0)
     assert np.allclose(st.v[:, 1:], 0.0, atol=1e-6)  # uniaxial strain: no lateral motion

@@ -71,6 +71,21 @@ def _explicit(ctx, A, x, variant):
     return y
 
 
+def _nonsymmetric(A):
+    """``A`` plus an upwind-like coupling to the next row: no longer symmetric."""
+    A = A.copy()
+    r0, r1 = A.getOwnershipRange()
+    N = A.getSize()[0]
+    d = A.getDiagonal().getArray().copy()
+    A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+    A.setOption(PETSc.Mat.Option.SYMMETRY_ETERNAL, False)
+    A.setOption(PETSc.Mat.Option.SYMMETRIC, False)
+    for i in range(r0, min(r1, N - 1)):
+        A.setValue(i, i + 1, -1e-3 * abs(d[i - r0]), addv=PETSc.InsertMode.ADD_VALUES)
+    A.assemble()
+    return A
+
+
 @pytest.mark.parametrize("variant", ["bnn", "adef2"])
 @pytest.mark.parametrize("symmetric", [True, False])
 def test_application_without_products_with_A(sequence, variant, symmetric):
@@ -78,18 +93,7 @@ def test_application_without_products_with_A(sequence, variant, symmetric):
     ``A`` is not symmetric (then ``A^T Z`` is formed and kept). The TPFA matrix says it is
     symmetric (``MAT_SYMMETRIC``); the perturbed one says it is not."""
     pr, _ = sequence
-    A = pr.A.copy()
-    if not symmetric:  # an upwind-like perturbation: A no longer symmetric
-        r0, r1 = A.getOwnershipRange()
-        N = A.getSize()[0]
-        d = A.getDiagonal().getArray().copy()
-        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-        A.setOption(PETSc.Mat.Option.SYMMETRY_ETERNAL, False)
-        A.setOption(PETSc.Mat.Option.SYMMETRIC, False)
-        for i in range(r0, r1):
-            if i + 1 < N:
-                A.setValue(i, i + 1, -1e-3 * abs(d[i - r0]), addv=PETSc.InsertMode.ADD_VALUES)
-        A.assemble()
+    A = _nonsymmetric(pr.A) if not symmetric else pr.A.copy()  # an upwind-like perturbation
     Z = physics_vectors(pr.labels, comm)
     ctx = DeflationPC(Z=Z, variant=variant)
     ksp, clean = _ksp(A, ctx, {"deflation_pc_type": "jacobi"}, f"ap{variant}{int(symmetric)}_")
@@ -190,21 +194,6 @@ def test_symmetry_detected_when_not_declared(sequence):
     clean()
     for o in (ksp, A, Z):
         o.destroy()
-
-
-def _nonsymmetric(A):
-    """``A`` plus an upwind-like coupling to the next row: no longer symmetric."""
-    A = A.copy()
-    r0, r1 = A.getOwnershipRange()
-    N = A.getSize()[0]
-    d = A.getDiagonal().getArray().copy()
-    A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-    A.setOption(PETSc.Mat.Option.SYMMETRY_ETERNAL, False)
-    A.setOption(PETSc.Mat.Option.SYMMETRIC, False)
-    for i in range(r0, min(r1, N - 1)):
-        A.setValue(i, i + 1, -1e-3 * abs(d[i - r0]), addv=PETSc.InsertMode.ADD_VALUES)
-    A.assemble()
-    return A
 
 
 @pytest.mark.parametrize("variant", ["bnn", "adef1", "adef2"])
