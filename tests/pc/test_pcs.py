@@ -310,3 +310,27 @@ def test_msmbm_first_order_restriction_option(islands):
     assert R[1].norm() > 1e-6 * R[0].norm()
     for M in R.values():
         M.destroy()
+
+
+@pytest.mark.parametrize("contrast", [1e4, 1e6, 1e8])
+@pytest.mark.parametrize("problem", ["islands", "fractures"])
+def test_contrast_range(problem, contrast):
+    """DeflationPC (physics space, hypre inside) with CG and MsMBM with GMRES converge on the
+    islands and the fractured reservoir from contrast 1e4 to 1e8 (32 x 32; measured serially and on
+    2 ranks: deflation 7-9 iterations, MsMBM 24-58), and the solution is finite."""
+    from meshless_plugin.pc.testproblems import create_fractured_problem
+
+    make = create_islands_problem if problem == "islands" else create_fractured_problem
+    with make(32, contrast, comm) as pr:
+        data = data_of(pr)
+        for opts, ksp_type, bound in (
+            ({"deflation_space": "physics", "deflation_pc_type": "hypre"}, "cg", 20),
+            ({}, "gmres", 80),
+        ):
+            ctx = DeflationPC() if opts else MultiscalePC()
+            ksp, x, its, reason = solve(pr.A, pr.b, opts, ctx=ctx, data=data, ksp_type=ksp_type,
+                                        prefix=f"cr{problem[0]}{int(np.log10(contrast))}{ksp_type}_")
+            assert reason > 0 and its <= bound, (problem, contrast, ksp_type, its, reason)
+            assert np.isfinite(x.norm())
+            ksp.destroy()
+            x.destroy()
