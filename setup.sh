@@ -29,6 +29,20 @@ if ! [ "$major" -ge 13 ] 2>/dev/null; then
     if [ -d "$shared" ] && mountpoint -q "$root$shared" 2>/dev/null && [ ! -e "$root$shared/tools" ]; then
       umount -l "$root$shared" 2>/dev/null || true
     fi
+    # Two host-side quirks of the tool on a machine that never ran it (it runs under `set -o pipefail`):
+    # (1) its clean-up of inherited mounts greps /proc/self/mountinfo for mounts below the root and
+    #     fails when there is none, so keep one small tmpfs below the root in the host namespace;
+    # (2) its mirror look-up reads /etc/apt/sources.list, which deb822-only hosts lack, so pass the
+    #     mirror found in the deb822 sources (or Debian's own) unless DEBIAN13_MIRROR is set.
+    if [ "$(id -u)" -eq 0 ]; then
+      mkdir -p "$root/.mnt-anchor"
+      mountpoint -q "$root/.mnt-anchor" || mount -t tmpfs -o size=64k anchor "$root/.mnt-anchor" 2>/dev/null || true
+    fi
+    if [ -z "${DEBIAN13_MIRROR:-}" ]; then
+      m="$(sed -n 's/^URIs:[[:space:]]*\([^[:space:]]*\/debian\)\/*$/\1/p' /etc/apt/sources.list.d/*.sources 2>/dev/null | head -n 1 || true)"
+      [ -n "$m" ] || m="$(sed -n 's/^deb[[:space:]]\+\(\[[^]]*\][[:space:]]\+\)\?\([^[:space:]]*\/debian\)\/*[[:space:]].*/\2/p' /etc/apt/sources.list 2>/dev/null | head -n 1 || true)"
+      export DEBIAN13_MIRROR="${m:-http://deb.debian.org/debian}"
+    fi
     exec "$tool" -- bash "$here/setup.sh" "$@"
   fi
   echo "setup.sh: this host is Debian ${major}; dolfinx >= 0.9 needs Debian 13 (trixie) or conda-forge" >&2

@@ -21,7 +21,7 @@ from meshless_plugin.problems import parse_scene
 from meshless_plugin.problems.runner import build_cloud, _field
 from meshless_plugin.problems.permeability import permeability_at_particles
 from meshless_plugin.operators import assemble_mmpfa, create_vector
-from meshless_plugin._petsc import pushed_options
+from meshless_plugin._parallel import pushed_options
 
 raw = tomllib.loads(open(sys.argv[1]).read())
 if len(sys.argv) > 2:

@@ -48,7 +48,7 @@ def create_cloud_from_function_space(V: Any, smoothing_factor: float = 1.2,
     if bad.size:
         msg = (f"dof {int(imap.local_range[0] + bad[0])} of the {V.ufl_element()} space has a non-positive "
                "lumped volume: use P1 (vertices) or DG0 (cell midpoints)")
-    from .._mpi import raise_collectively
+    from .._parallel import raise_collectively
 
     raise_collectively(comm, msg)
     # boundary dofs and lumped normals

@@ -14,19 +14,11 @@ import numpy as np
 import numpy.typing as npt
 from mpi4py import MPI
 
-from .._mpi import raise_collectively
+from .._parallel import ownership_range, raise_collectively
 from .pointcloud import PointCloud, assemble_cloud, side_bit
 
 __all__ = ["create_box_cloud", "create_cell_cloud", "create_cloud_from_points", "ownership_range",
            "box_boundary"]
-
-
-def ownership_range(n: int, comm: Any) -> tuple[int, int]:
-    """PETSc's default split of ``n`` items: the first ``n % size`` ranks get one more."""
-    size, rank = comm.size, comm.rank
-    q, r = divmod(n, size)
-    start = rank * q + min(rank, r)
-    return start, start + q + (1 if rank < r else 0)
 
 
 def box_boundary(

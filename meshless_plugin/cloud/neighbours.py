@@ -20,7 +20,7 @@ import numpy.typing as npt
 from mpi4py import MPI
 from scipy.spatial import cKDTree
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .pointcloud import PointCloud
 
 __all__ = ["Neighbours", "find_neighbours", "neighbour_error", "build_cells", "gather_row", "row_search_workspace"]
@@ -298,7 +298,7 @@ def neighbour_error(cloud: PointCloud, dup_i: int, dup_j: int, counts: npt.NDArr
                     kernel_support: float, min_neighbours: int = 1) -> str | None:
     """The message for coincident points (local ``dup_i``, ``dup_j``; -1 if none) or for owned
     particles with fewer than ``min_neighbours`` neighbours, or None (this rank only: raise it with
-    :func:`~meshless_plugin._mpi.raise_collectively`)."""
+    :func:`~meshless_plugin._parallel.raise_collectively`)."""
     msg = None
     if dup_i >= 0:
         gi, gj = int(cloud.global_index[dup_i]), int(cloud.global_index[dup_j])

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 from mpi4py import MPI
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 
 __all__ = ["PointCloud", "SIDE_NAMES", "side_bit"]
 

@@ -18,7 +18,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .bodies import Body, create_box_body, create_gmsh_body
 from .integrator import LeapfrogIntegrator, NonFiniteStateError
 from .materials import get_material

@@ -14,7 +14,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from . import _rows
 from .splines import Kernel, get_kernel
 

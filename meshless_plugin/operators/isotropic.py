@@ -59,7 +59,7 @@ import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..cloud.neighbours import build_cells, neighbour_error
 from ..kernels import get_kernel, gradient_id

@@ -46,7 +46,7 @@ import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..kernels import get_kernel, gradient_id
 from . import _tensor_jit as jit

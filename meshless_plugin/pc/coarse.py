@@ -21,8 +21,7 @@ import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .testproblems import mat_from_local_csr
-from .transfer import local_csr
+from .._parallel import local_csr, mat_from_local_csr
 
 logger = logging.getLogger(__name__)
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .base import PCBase, set_appctx
 
 logger = logging.getLogger(__name__)

@@ -27,7 +27,7 @@ import scipy.linalg as sla
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .base import PCBase
 from .coarse import check_coarse_solver, create_coarse_solver
 from .partition import PARTITION_WEIGHTS, partition_graph

@@ -65,7 +65,7 @@ import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .testproblems import Problem, assemble_cartesian_tpfa, cell_centres, mat_from_local_csr
 
 __all__ = [

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .base import PCBase
 from .coarse import (
     check_coarse_solver,

@@ -34,7 +34,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 from scipy.sparse.csgraph import connected_components
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 
 logger = logging.getLogger(__name__)
 

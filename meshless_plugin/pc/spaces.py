@@ -26,9 +26,8 @@ import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
-from .testproblems import mat_from_local_csr
-from .transfer import _comm, gather_dense, local_csr, transpose
+from .._parallel import as_comm as _comm
+from .._parallel import gather_dense, local_csr, mat_from_local_csr, raise_collectively, transpose
 
 logger = logging.getLogger(__name__)
 

@@ -42,8 +42,7 @@ import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
-from ..cloud import ownership_range
+from .._parallel import mat_from_local_csr, ownership_range, raise_collectively
 
 logger = logging.getLogger(__name__)
 
@@ -120,34 +119,6 @@ class Problem:
     def __repr__(self) -> str:
         n = self.A.getSize()[0]
         return f"Problem({self.name!r}, shape={self.shape}, N={n}, nnz={int(self.A.getInfo()['nz_used'])})"
-
-
-def mat_from_local_csr(
-    csr: sp.csr_matrix, ncols_global: int, comm: Any, ncols_local: int | None = None
-) -> PETSc.Mat:
-    """MPIAIJ matrix from the owned rows in CSR form (global column indices).
-
-    The column layout is PETSc's contiguous split of ``ncols_global`` unless ``ncols_local`` says
-    otherwise.
-    """
-    csr = sp.csr_matrix(csr)
-    csr.sort_indices()
-    nloc = csr.shape[0]
-    if ncols_local is None:
-        c0, c1 = ownership_range(ncols_global, comm)
-        ncols_local = c1 - c0
-    nglob = comm.allreduce(nloc)
-    M = PETSc.Mat().createAIJ(
-        size=((nloc, nglob), (ncols_local, ncols_global)),
-        csr=(
-            csr.indptr.astype(PETSc.IntType),
-            csr.indices.astype(PETSc.IntType),
-            csr.data.astype(PETSc.ScalarType),
-        ),
-        comm=comm,
-    )
-    M.assemble()
-    return M
 
 
 def cell_centres(shape: Sequence[int], lengths: Sequence[float], rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:

@@ -34,9 +34,9 @@ from mpi4py import MPI
 from petsc4py import PETSc
 from scipy.spatial import cKDTree
 
-from .._mpi import raise_collectively
+from .._parallel import as_comm as _comm
+from .._parallel import gather_dense, local_csr, mat_from_local_csr, raise_collectively, transpose
 from ..kernels import get_kernel
-from .testproblems import mat_from_local_csr
 
 logger = logging.getLogger(__name__)
 
@@ -61,14 +61,6 @@ __all__ = [
 ]
 
 TRANSFER_OPTIONS = ("I", "II", "III", "IV", "V", "VI", "VII")
-
-
-def _comm(comm: Any) -> MPI.Comm:
-    if comm is None:
-        return MPI.COMM_WORLD
-    if isinstance(comm, PETSc.Comm):
-        return comm.tompi4py()
-    return comm
 
 
 def bounding_box(X: npt.NDArray[np.float64], comm: Any = None) -> npt.NDArray[np.float64]:
@@ -454,29 +446,6 @@ def build_restriction(
     R = transpose(RTm)
     RTm.destroy()
     return R
-
-
-def transpose(M: PETSc.Mat) -> PETSc.Mat:
-    """A new matrix holding ``M^T`` (petsc4py's ``Mat.transpose()`` without an argument works in place)."""
-    T = PETSc.Mat()
-    M.transpose(T)
-    return T
-
-
-def local_csr(M: PETSc.Mat) -> sp.csr_matrix:
-    """Owned rows of an AIJ or dense PETSc matrix as scipy CSR (global column indices)."""
-    if M.getType() in ("seqdense", "mpidense", "dense"):
-        a = M.getDenseArray()
-        return sp.csr_matrix(np.array(a))
-    ai, aj, av = M.getValuesCSR()
-    return sp.csr_matrix((av, aj, ai), shape=(M.getLocalSize()[0], M.getSize()[1]))
-
-
-def gather_dense(M: PETSc.Mat) -> npt.NDArray[np.float64]:
-    """The whole (small) matrix as a dense array on every rank."""
-    comm = M.getComm().tompi4py()
-    loc = local_csr(M).toarray()
-    return np.vstack(comm.allgather(loc))
 
 
 def dense_inverse(B: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:

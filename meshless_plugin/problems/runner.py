@@ -20,8 +20,8 @@ import numpy.typing as npt
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
-from .._petsc import pushed_options, unused_options
+from .._parallel import raise_collectively
+from .._parallel import pushed_options, unused_options
 from ..cloud import PointCloud, create_box_cloud, create_cell_cloud
 from ..kernels import get_kernel
 from ..operators import assemble_isotropic, assemble_mmpfa, create_vector

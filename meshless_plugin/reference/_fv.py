@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .grids import SIDE_NAMES, CartesianGrid
 
 __all__ = [
@@ -57,7 +57,7 @@ def evaluate(fun: Any, m: int, *args: Any) -> npt.NDArray[np.float64]:
 
 def fv_from_grid(grid: CartesianGrid, comm: Any) -> FVData:
     """FV data of a :class:`CartesianGrid`: rows are PETSc's default contiguous split."""
-    from ..cloud import ownership_range
+    from .._parallel import ownership_range
 
     N = grid.num_cells
     r0, r1 = ownership_range(N, comm)

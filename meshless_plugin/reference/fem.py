@@ -35,7 +35,7 @@ import numpy.typing as npt
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from .grids import SIDE_NAMES
 from .tensors import as_cell_tensors
 

@@ -11,7 +11,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 
 __all__ = ["geometry_path", "load_gmsh_mesh", "tensor_from_cell_tags"]
 

@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from ._fv import evaluate
 from .grids import SIDE_NAMES, CartesianGrid, _tensor_bits
 from .tensors import as_cell_tensors
@@ -92,7 +92,7 @@ def assemble_mpfa(
             "assemble_mpfa supports CartesianGrid only (dolfinx meshes: use TPFA or FEM)",
             NotImplementedError,
         )
-    from ..cloud import ownership_range
+    from .._parallel import ownership_range
 
     d = grid.dim
     m = 2**d

@@ -7,7 +7,7 @@ from typing import Any, Callable
 import numpy as np
 import numpy.typing as npt
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 
 __all__ = ["as_cell_tensors", "check_spd", "spe10_diagonal_tensor"]
 

@@ -26,7 +26,7 @@ import numpy.typing as npt
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._mpi import raise_collectively
+from .._parallel import raise_collectively
 from ._fv import (
     FVData,
     boundary_masks,
