@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .._parallel import raise_collectively
-from . import _rows
+from . import rows as _rows
 from .splines import Kernel, get_kernel
 
 __all__ = ["GRADIENTS", "gradient_id", "SPHTerms", "compute_sph_terms", "corrected_gradient_of"]

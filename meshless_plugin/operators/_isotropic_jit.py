@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..kernels import _rows
+from ..kernels import rows as _rows
 from ..cloud.neighbours import gather_row, row_search_workspace
 from ..kernels.splines import kernel_dw_over_z
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..kernels import _rows
+from ..kernels import rows as _rows
 from ._isotropic_jit import GAMMA_STAR_RTOL, ROW_DIRICHLET, ROW_NEUMANN, _definite, write_columns
 
 SCHEME_I, SCHEME_II, SCHEME_III, SCHEME_DIV = 0, 1, 2, 3

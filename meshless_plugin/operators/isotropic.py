@@ -63,7 +63,7 @@ from .._parallel import raise_collectively
 from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..cloud.neighbours import build_cells, neighbour_error
 from ..kernels import get_kernel, gradient_id
-from ..kernels._rows import ROW_ISOLATED, ROW_SINGULAR_C, ROW_SINGULAR_GAMMA
+from ..kernels.rows import ROW_ISOLATED, ROW_SINGULAR_C, ROW_SINGULAR_GAMMA
 from . import _isotropic_jit as jit
 from .assembly import SplitCSR, create_aij, create_aij_split, row_kinds, scale_dirichlet_rows
 
