@@ -17,7 +17,8 @@ Run::
     ./setup.sh -- python comparisons/reference/convergence.py [--levels 8 16 32] [--out comparisons/out/reference]
     ./setup.sh -- mpirun -n 2 python comparisons/reference/convergence.py
 
-.. [Thesis] A. Lukyanov, Meshless multiscale methods in porous media, PhD thesis, TU Delft, 2019.
+.. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
+   problems, PhD thesis, TU Delft, 2019.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ the 60 x 60 x 60 box of section 4.5, ``load_spe10_layer(85)`` the bottom layer).
 
 References
 ----------
-.. [Thesis] A. Lukyanov, Meshless multiscale methods in porous media, PhD thesis, TU Delft, 2019.
+.. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
+   problems, PhD thesis, TU Delft, 2019.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ objects or plain arrays; see ``docs/reference.md`` for the sign conventions.
 
 References
 ----------
-.. [Thesis] A. Lukyanov, Meshless multiscale methods in porous media, PhD thesis, TU Delft, 2019.
+.. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
+   problems, PhD thesis, TU Delft, 2019.
 """
 
 from .fem import FEMResult, create_dg0_tensor, l2_error, solve_fem, solve_mixed_rt

@@ -21,7 +21,8 @@ constant tensor, as the finite-volume schemes see it).
 
 References
 ----------
-.. [Thesis] A. Lukyanov, Meshless multiscale methods in porous media, PhD thesis, TU Delft, 2019.
+.. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
+   problems, PhD thesis, TU Delft, 2019.
 """
 
 from __future__ import annotations

@@ -17,7 +17,8 @@ fluxes of ``-K grad u`` from cell ``I``, so ``A`` approximates ``-div(K grad u)`
 
 References
 ----------
-.. [Thesis] A. Lukyanov, Meshless multiscale methods in porous media, PhD thesis, TU Delft, 2019.
+.. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
+   problems, PhD thesis, TU Delft, 2019.
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ usual second-order scheme; for a full tensor, or a distorted grid, it keeps only
 
 References
 ----------
-.. [Thesis] A. Lukyanov, Meshless multiscale methods in porous media, PhD thesis, TU Delft, 2019.
+.. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
+   problems, PhD thesis, TU Delft, 2019.
 """
 
 from __future__ import annotations
