@@ -28,12 +28,12 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from meshless_plugin.pc import set_appctx
-from meshless_plugin.pc.testproblems import (
+from meshless_plugin.problems.benchmarks import (
     create_fractured_problem,
     create_islands_problem,
     create_spe10_problem,
     impes_mobility_sequence,
-    load_spe10_permeability,
+    spe10_kx,
 )
 
 comm = MPI.COMM_WORLD
@@ -101,7 +101,7 @@ SOLVERS["defl-physics+hypre-relag"] = {**DEFL, "deflation_pc_type": "hypre", "de
 
 
 def make(problem: str, n: int, contrast: float, mobility=None, discretisation: str = "tpfa"):
-    """The test problem; ``discretisation`` tpfa, fem or sph (meshless_plugin.pc.discretisations)."""
+    """The test problem; ``discretisation`` tpfa, fem or sph (meshless_plugin.problems.benchmarks.discretisations)."""
     if problem == "islands":
         return create_islands_problem(n, contrast, comm, mobility=mobility, discretisation=discretisation)
     if problem == "fractures":
@@ -121,7 +121,7 @@ _cache: dict = {}
 
 def _KX_FULL():
     if "kx" not in _cache:
-        _cache["kx"] = load_spe10_permeability(list(range(1, 86)))
+        _cache["kx"] = spe10_kx(list(range(1, 86)))  # needs MESHLESS_SPE10_PATH
     return _cache["kx"]
 
 

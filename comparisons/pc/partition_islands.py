@@ -16,7 +16,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from meshless_plugin.pc import partition_graph, partition_points, set_appctx
-from meshless_plugin.pc.testproblems import create_islands_problem
+from meshless_plugin.problems.benchmarks import create_islands_problem
 
 comm = MPI.COMM_WORLD
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 100

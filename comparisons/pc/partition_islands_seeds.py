@@ -7,7 +7,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 from meshless_plugin.pc import DeflationPC, partition_graph, subdomain_vectors
-from meshless_plugin.pc.testproblems import create_islands_problem
+from meshless_plugin.problems.benchmarks import create_islands_problem
 
 comm = MPI.COMM_WORLD
 pr = create_islands_problem(100, 1e6, comm)

@@ -2,7 +2,7 @@
 
 Islands (section 5.4.1, 100 x 100, 64 islands, contrast 1e6, rtol 1e-7; Tables 5.2-5.5) and the
 fractured reservoir (section 5.4.2, rtol 1e-9; Tables 5.6-5.9) on the thesis-like model of
-:data:`~meshless_plugin.pc.testproblems.THESIS_FRACTURES` (30 fractures of 3-10 % of the domain
+:data:`~meshless_plugin.problems.benchmarks.THESIS_FRACTURES` (30 fractures of 3-10 % of the domain
 size on 100 x 100: 277 fracture cells, a 10277 x 10277 matrix as in the thesis, contrast 1e6).
 
 Set-up (the thesis gives no more detail; our readings):
@@ -17,7 +17,7 @@ Set-up (the thesis gives no more detail; our readings):
   shift-invert at 0, on the gathered matrix).
 - Fractured columns "f f g g": ``g = m x m`` square grid subdomains aligned with the cells (a
   fracture cell belongs to the subdomain of its host cell) and ``f`` fracture groups
-  (:func:`~meshless_plugin.pc.testproblems.fracture_groups`): ``f = 30`` the fractures themselves,
+  (:func:`~meshless_plugin.problems.benchmarks.fracture_groups`): ``f = 30`` the fractures themselves,
   ``f = 57`` the fracture pieces of the 10 x 10 partition (Fig. 5.6; ours: 56), ``f < 57`` those
   pieces merged into ``f`` sets. The groups do not depend on the column's ``g`` (Table 5.7 has
   "57 f 25 g"). ``Z_db-g``: the ``g`` subdomain indicators; ``Z_db-f``: the ``f`` group indicators;
@@ -68,14 +68,13 @@ from meshless_plugin.pc import (
     subdomain_coarse_points,
     subdomain_vectors,
 )
-from meshless_plugin.pc.testproblems import (
+from meshless_plugin._parallel import local_csr, mat_from_local_csr
+from meshless_plugin.problems.benchmarks import (
     THESIS_FRACTURES,
     create_fractured_problem,
     create_islands_problem,
     fracture_groups,
-    mat_from_local_csr,
 )
-from meshless_plugin.pc.transfer import local_csr
 
 comm = MPI.COMM_WORLD
 OUT = os.path.join(os.path.dirname(__file__), "..", "out", "pc")

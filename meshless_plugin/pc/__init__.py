@@ -7,8 +7,11 @@ Use them from the options database::
 and attach the fine-point coordinates with :func:`set_coordinates`, or directly with
 ``pc.setPythonContext(MultiscalePC(coordinates=X))``. The coarse-space steps (coarse points,
 prolongation, restriction, deflation spaces, Galerkin operator, MsRSB smoothing) are public
-functions of :mod:`.transfer`, :mod:`.spaces` and :mod:`.coarse`; test problems are in
-:mod:`.testproblems`.
+functions of :mod:`.transfer`, :mod:`.spaces` and :mod:`.coarse`.
+
+The PCs see a matrix, coordinates and optional labels or coefficients only; the benchmark problems
+of section 5.4 that feed them (islands, fractures, SPE10 as TPFA, FEM or M-SPH systems) are in
+:mod:`meshless_plugin.problems.benchmarks`.
 """
 
 from .base import (

@@ -5,8 +5,12 @@ Following Firedrake's and fenicsx-pctools' ``PCBase``: :meth:`PCBase.setUp` call
 live under derived options prefixes; :meth:`PCBase.destroy` works even if ``initialize`` never ran.
 
 Data reach a PC created from the options database (``-pc_type python -pc_python_type
-meshless_plugin.pc.MultiscalePC``) through :func:`set_appctx` / :func:`set_coordinates`, which
-key it by the PC's handle, so they may be called before or after ``KSPSetFromOptions``.
+meshless_plugin.pc.MultiscalePC``) through :func:`set_appctx` / :func:`set_coordinates`. They are
+attached to the PETSc PC object itself (``PetscObjectCompose`` of a container holding a Python dict,
+petsc4py's ``pc.setAttr``), so they may be called before or after ``KSPSetFromOptions``, every
+petsc4py wrapper of the same PC (e.g. ``ksp.getPC()`` called twice) sees them, and they are freed
+with the PC: a new PC never sees another PC's data, even when PETSc gives it the address of a
+destroyed one.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from .._parallel import raise_collectively
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "APPCTX_ATTR",
     "PCBase",
     "get_appctx",
     "set_appctx",
@@ -32,29 +37,36 @@ __all__ = [
     "options_prefix",
 ]
 
-_APPCTX: dict[int, dict[str, Any]] = {}
+#: name under which the application data are composed with the PETSc PC object
+APPCTX_ATTR = "meshless_plugin_appctx"
 
 
-def _handle(pc: PETSc.PC) -> int:
-    return int(pc.handle)
+def _attached(pc: PETSc.PC) -> dict[str, Any]:
+    data = pc.getAttr(APPCTX_ATTR)
+    return data if isinstance(data, dict) else {}
 
 
 def set_appctx(pc: PETSc.PC, **data: Any) -> None:
     """Attach data (``Z=``, ``coordinates=``, ``labels=``, ``coefficient=``, ...) to ``pc``.
 
-    The data are looked up by the Python PC at set-up; keyword arguments given to the PC's
-    constructor take precedence.
+    The data live on the PETSc object (``pc.setAttr``) and are freed when it is destroyed; a later
+    call adds to (or replaces keys of) what was attached before. The Python PC looks them up at
+    set-up; keyword arguments given to its constructor take precedence.
+
+    Examples
+    --------
+    >>> pc = PETSc.PC().create(PETSc.COMM_SELF)
+    >>> set_appctx(pc, labels=np.array([0, 1]))
+    >>> get_appctx(pc, "labels").tolist(), get_appctx(pc, "coordinates")
+    ([0, 1], None)
+    >>> _ = pc.destroy()
     """
-    _APPCTX.setdefault(_handle(pc), {}).update(data)
+    pc.setAttr(APPCTX_ATTR, {**_attached(pc), **data})
 
 
 def get_appctx(pc: PETSc.PC, key: str, default: Any = None) -> Any:
     """Data attached to ``pc`` by :func:`set_appctx` (or ``default``)."""
-    return _APPCTX.get(_handle(pc), {}).get(key, default)
-
-
-def _clear_appctx(pc: PETSc.PC) -> None:
-    _APPCTX.pop(_handle(pc), None)
+    return _attached(pc).get(key, default)
 
 
 def set_coordinates(pc: PETSc.PC, X: npt.ArrayLike) -> None:
@@ -62,6 +74,8 @@ def set_coordinates(pc: PETSc.PC, X: npt.ArrayLike) -> None:
 
     For a PC made from options (``-pc_type python``); equivalent to ``set_appctx(pc, coordinates=X)``.
     Other PC types (hypre, GAMG, ...) ignore it, so a script may call it whatever PC it selects.
+    PETSc's own ``pc.setCoordinates`` is not called: it is a no-op until the PC type is set and
+    changes what GAMG builds, whereas this may be called before ``KSPSetFromOptions``.
     """
     X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, dtype=np.float64)))
     set_appctx(pc, coordinates=X)
@@ -172,9 +186,9 @@ class PCBase:
             setattr(self, name, None)
 
     def destroy(self, pc: PETSc.PC) -> None:
+        # the data attached with set_appctx belong to the PETSc PC and go with it
         self._destroy_owned()
         self.initialized = False
-        _clear_appctx(pc)
 
     # -- helpers -------------------------------------------------------------
     def _require_coordinates(self, pc: PETSc.PC) -> npt.NDArray[np.float64]:

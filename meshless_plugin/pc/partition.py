@@ -234,7 +234,7 @@ def partition_graph(
 
     Examples
     --------
-    >>> from meshless_plugin.pc.testproblems import assemble_cartesian_tpfa
+    >>> from meshless_plugin.reference.tpfa import assemble_cartesian_tpfa
     >>> A, _ = assemble_cartesian_tpfa((8, 8), (1.0, 1.0), np.ones(64), MPI.COMM_SELF)
     >>> lab = partition_graph(A, 4)  # doctest: +SKIP
     >>> np.bincount(lab).tolist()  # doctest: +SKIP

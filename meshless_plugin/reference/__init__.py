@@ -15,13 +15,14 @@ from .grids import SIDE_NAMES, CartesianGrid, create_cartesian_grid, create_dist
 from .mpfa import assemble_mpfa
 from .solve import solve_system
 from .tensors import as_cell_tensors, check_spd
-from .tpfa import assemble_tpfa, half_transmissibilities
+from .tpfa import assemble_cartesian_tpfa, assemble_tpfa, half_transmissibilities, harmonic_transmissibility
 
 __all__ = [
     "CartesianGrid",
     "FEMResult",
     "SIDE_NAMES",
     "as_cell_tensors",
+    "assemble_cartesian_tpfa",
     "assemble_mpfa",
     "assemble_tpfa",
     "check_spd",
@@ -31,6 +32,7 @@ __all__ = [
     "geometry_path",
     "grid_to_dolfinx",
     "half_transmissibilities",
+    "harmonic_transmissibility",
     "l2_error",
     "load_gmsh_mesh",
     "solve_fem",

@@ -45,6 +45,8 @@ __all__ = [
     "cell_midpoint_values",
     "create_dg0_tensor",
     "l2_error",
+    "neumann_terms",
+    "side_facets",
     "solve_fem",
     "solve_mixed_rt",
 ]
@@ -179,8 +181,33 @@ def _box_bounds(mesh: Any) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.floa
     return lo, hi
 
 
-def _side_facets(mesh: Any, key: Any, facet_tags: Any, kind: str) -> tuple[npt.NDArray[np.int32], Any]:
-    """Facets of a box side (name) or facet tag (int), and the side's outward normal (None for tags)."""
+def side_facets(mesh: Any, key: Any, facet_tags: Any, kind: str) -> tuple[npt.NDArray[np.int32], Any]:
+    """Facets of a box side (name) or facet tag (int), and the side's outward normal (None for tags).
+
+    Parameters
+    ----------
+    mesh : dolfinx.mesh.Mesh
+    key : str or int
+        A box side name (``"xmin"``, ..., ``"zmax"``, the sides of the mesh's bounding box) or an
+        integer tag of ``facet_tags``.
+    facet_tags : dolfinx.mesh.MeshTags or None
+        Needed for integer keys.
+    kind : str
+        ``"dirichlet"`` or ``"neumann"``, only for the error messages.
+
+    Returns
+    -------
+    facets : (m,) int32 array
+        Local indices of the side's facets on this rank.
+    normal : (gdim,) array or None
+        The outward unit normal of a box side; ``None`` for a facet tag.
+
+    Raises
+    ------
+    ValueError
+        Collectively, for an unknown side name, an integer key without ``facet_tags`` or a key of
+        another type.
+    """
     import dolfinx.mesh
 
     tdim, gdim = mesh.topology.dim, mesh.geometry.dim
@@ -355,7 +382,7 @@ def solve_fem(
     bcs = []
     tdim = mesh.topology.dim
     for key, g in (dirichlet or {}).items():
-        facets, _ = _side_facets(mesh, key, facet_tags, "dirichlet")
+        facets, _ = side_facets(mesh, key, facet_tags, "dirichlet")
         dofs = dolfinx.fem.locate_dofs_topological(V, tdim - 1, facets)
         gh = dolfinx.fem.Function(V)
         if callable(g):
@@ -363,7 +390,7 @@ def solve_fem(
         else:
             gh.x.array[:] = float(g)
         bcs.append(dolfinx.fem.dirichletbc(gh, dofs))
-    L = L + _neumann_terms(mesh, neumann, facet_tags, degree, v)
+    L = L + neumann_terms(mesh, neumann, facet_tags, degree, v)
     problem = fp.LinearProblem(a, L, bcs=bcs)
     t1 = time.perf_counter()
     options = dict(DEFAULT_FEM_OPTIONS if petsc_options is None else petsc_options)
@@ -386,8 +413,28 @@ def solve_fem(
     )
 
 
-def _neumann_terms(mesh: Any, neumann: Mapping[Any, Any] | None, facet_tags: Any, degree: int, v: Any) -> Any:
-    """``sum_sides <q, v>`` as a UFL form (0 if there is no Neumann data)."""
+def neumann_terms(mesh: Any, neumann: Mapping[Any, Any] | None, facet_tags: Any, degree: int, v: Any) -> Any:
+    """``sum_sides <q, v>``, the Neumann term of the weak form of Eq. (4.3), as a UFL form.
+
+    Parameters
+    ----------
+    mesh : dolfinx.mesh.Mesh
+    neumann : dict or None
+        ``{side: q}``, side a box side name or facet tag (see :func:`side_facets`), ``q`` the
+        inflow flux density ``n . K grad u`` in any form of the module notes (a number, a UFL
+        expression, or a callable ``q(x, n)``).
+    facet_tags : dolfinx.mesh.MeshTags or None
+    degree : int
+        Degree of the solution space; a callable ``q`` is interpolated into Lagrange degree
+        ``degree + 2``.
+    v : ufl.Argument
+        The test function.
+
+    Returns
+    -------
+    ufl.Form or int
+        The form, or ``0`` if there is no Neumann data.
+    """
     ufl = _ufl()
     import dolfinx.mesh
 
@@ -396,7 +443,7 @@ def _neumann_terms(mesh: Any, neumann: Mapping[Any, Any] | None, facet_tags: Any
     tdim = mesh.topology.dim
     keys, facets_all, values = list(neumann.keys()), [], []
     for i, key in enumerate(keys):
-        facets, _ = _side_facets(mesh, key, facet_tags, "neumann")
+        facets, _ = side_facets(mesh, key, facet_tags, "neumann")
         facets_all.append(facets)
         values.append(np.full(len(facets), i + 1, np.int32))
     fac = np.concatenate(facets_all)
@@ -408,7 +455,7 @@ def _neumann_terms(mesh: Any, neumann: Mapping[Any, Any] | None, facet_tags: Any
     form = 0
     X, Nf = ufl.SpatialCoordinate(mesh), ufl.FacetNormal(mesh)
     for i, key in enumerate(keys):
-        _, n = _side_facets(mesh, key, facet_tags, "neumann")
+        _, n = side_facets(mesh, key, facet_tags, "neumann")
         qh = _scalar_data(mesh, neumann[key], degree, n=n, ufl_args=(X, Nf))
         form = form + qh * v * ds(i + 1)
     return form
@@ -467,7 +514,7 @@ def solve_mixed_rt(
         keys = list(dirichlet.keys())
         facs, vals = [], []
         for i, key in enumerate(keys):
-            f, _ = _side_facets(mesh, key, facet_tags, "dirichlet")
+            f, _ = side_facets(mesh, key, facet_tags, "dirichlet")
             facs.append(f)
             vals.append(np.full(len(f), i + 1, np.int32))
         fac = np.concatenate(facs)
@@ -487,7 +534,7 @@ def solve_mixed_rt(
     taken = np.isin(ext, dfac)
     msg = None
     for key, q in (neumann or {}).items():
-        facets, n = _side_facets(mesh, key, facet_tags, "neumann")
+        facets, n = side_facets(mesh, key, facet_tags, "neumann")
         facets = facets[~np.isin(facets, dfac)]
         if n is None:
             msg = f"solve_mixed_rt: Neumann data on facet tag {key} is not supported (box sides only)"

@@ -11,6 +11,19 @@ where ``r_{f,I}`` runs from the centre of ``I`` to the face centre and ``S_{f,I}
 usual second-order scheme; for a full tensor, or a distorted grid, it keeps only the projection
 ``n . K r`` and is inconsistent (it does not converge): that is what the comparison with MPFA shows.
 
+Two entry points build the same scheme:
+
+- :func:`assemble_tpfa` works face by face on any :class:`~meshless_plugin.reference.grids.CartesianGrid`
+  (also distorted) or dolfinx mesh, with tensors and data given as callables of the face and cell
+  centres: the reference of chapter 4.
+- :func:`assemble_cartesian_tpfa` is the vectorised form for a uniform Cartesian grid given as cell
+  arrays (``shape``, ``lengths``, a scalar ``K`` per cell, constant boundary data per side), with
+  optional extra two-point connections between any unknowns (embedded fractures): one unknown per cell,
+  no per-face geometry stored, so that it assembles the full SPE10 field (1.1 million cells) in seconds.
+  On a uniform grid, ``r_{f,I}`` and ``S_{f,I}`` are parallel to an axis and Eq. (4.5) reduces to
+  ``T_f = |f| / (h/2/K_I + h/2/K_J)``; both use :func:`harmonic_transmissibility`, and
+  ``tests/pc/test_tpfa_crosscheck.py`` checks that they assemble the same matrix.
+
 References
 ----------
 .. [Thesis] A. Lukyanov, Meshless numerical methods applied to multiphysics and multiscale
@@ -20,14 +33,16 @@ References
 from __future__ import annotations
 
 import logging
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._parallel import raise_collectively
+import scipy.sparse as sp
+
+from .._parallel import mat_from_local_csr, ownership_range, raise_collectively
 from ._fv import (
     FVData,
     boundary_masks,
@@ -38,10 +53,16 @@ from ._fv import (
     fv_from_grid,
     source_vector,
 )
-from .grids import CartesianGrid
+from .grids import SIDE_NAMES, CartesianGrid
 from .tensors import as_cell_tensors
 
-__all__ = ["assemble_tpfa", "half_transmissibilities", "fv_data"]
+__all__ = [
+    "assemble_cartesian_tpfa",
+    "assemble_tpfa",
+    "fv_data",
+    "half_transmissibilities",
+    "harmonic_transmissibility",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -73,6 +94,19 @@ def half_transmissibilities(
     """
     r = xf - xc
     return np.einsum("fi,fij,fj->f", S, K, r) / np.einsum("fi,fi->f", r, r)
+
+
+def harmonic_transmissibility(
+    ta: npt.NDArray[np.float64], tb: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """Face transmissibility ``T_f = (1/t_a + 1/t_b)^-1`` from the two one-sided ones, Eq. (4.5).
+
+    Examples
+    --------
+    >>> harmonic_transmissibility(np.array([2.0, 1.0]), np.array([2.0, 3.0])).tolist()
+    [1.0, 0.75]
+    """
+    return 1.0 / (1.0 / ta + 1.0 / tb)
 
 
 def assemble_tpfa(
@@ -165,7 +199,7 @@ def assemble_tpfa(
     if nbad:
         logger.warning("TPFA: %d one-sided transmissibilities <= 0 replaced by their absolute value", nbad)
         ta, tb = np.abs(ta), np.abs(tb)
-    Ti = 1.0 / (1.0 / ta[interior] + 1.0 / tb[interior])  # Eq. (4.5)
+    Ti = harmonic_transmissibility(ta[interior], tb[interior])  # Eq. (4.5)
     ga, gb = fv.gid[fv.fa[interior]], fv.gid[fv.fb[interior]]
     rows = [ga, ga, gb, gb]
     cols = [ga, gb, gb, ga]
@@ -221,3 +255,124 @@ def _tensors_for(grid: Any, fv: FVData, K: Any, comm: Any) -> npt.NDArray[np.flo
         return as_cell_tensors(a, len(fv.gid), fv.dim, comm=comm, cell_ids=fv.gid)
     orig = np.asarray(grid.topology.original_cell_index, dtype=np.int64)[: len(fv.gid)]
     return as_cell_tensors(a[orig], len(fv.gid), fv.dim, comm=comm, cell_ids=orig)
+
+
+def assemble_cartesian_tpfa(
+    shape: Sequence[int],
+    lengths: Sequence[float],
+    K: npt.NDArray[np.float64],
+    comm: Any = None,
+    *,
+    viscosity: float = 1.0e-3,
+    dirichlet: Mapping[str, float] | None = None,
+    neumann: Mapping[str, float] | None = None,
+    source: npt.NDArray[np.float64] | None = None,
+    extra_connections: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None,
+    n_extra: int = 0,
+    return_csr: bool = False,
+    scale: float = 1.0,
+) -> tuple[PETSc.Mat, PETSc.Vec] | tuple[sp.csr_matrix, npt.NDArray[np.float64]]:
+    r"""TPFA (Eqs. (4.4)-(4.5)) for :math:`-\nabla\cdot(K/\mu\,\nabla p) = q` on a uniform Cartesian grid.
+
+    Parameters
+    ----------
+    shape : (nx, ny[, nz])
+    lengths : domain size per direction (m); the grid is ``[0, lengths]``
+    K : (N,) array, the whole grid's cell permeabilities (m^2), x-slowest numbering
+    comm : MPI communicator, default ``COMM_WORLD``
+    viscosity : Pa s
+    dirichlet : side name (``"xmin"``, ``"xmax"``, ...) -> pressure (Pa); half-cell transmissibility
+    neumann : side name -> total inflow through that side (m^3/s), split over its faces by area
+    source : (N,) volumetric source per cell (m^3/s), optional
+    extra_connections : ``(a, b, T)`` two-point connections between any unknowns (global indices,
+        each listed once), e.g. fracture-fracture and matrix-fracture transmissibilities
+    n_extra : number of unknowns appended after the grid cells (fracture cells)
+    return_csr : return the owned rows as scipy CSR and the owned rhs instead of PETSc objects
+    scale : both ``A`` and ``b`` are multiplied by it (the solution is unchanged); the benchmark
+        problems pass ``mu / K_matrix`` so that the entries are O(1) instead of O(1e-12) in SI units,
+        which keeps absolute tolerances (zero pivots, AMG thresholds) meaningful
+
+    Returns
+    -------
+    A, b : PETSc.Mat (MPIAIJ, symmetric, rows split by ``ownership_range``) and PETSc.Vec, or
+        with ``return_csr`` the owned rows as ``scipy.sparse.csr_matrix`` and a NumPy array
+
+    Notes
+    -----
+    The face transmissibility between cells ``a`` and ``b`` is the harmonic average
+    ``T = |f| / (mu (dx/2/K_a + dx/2/K_b))``. Sides without a condition are no-flow.
+
+    Examples
+    --------
+    >>> A, b = assemble_cartesian_tpfa((2, 1), (2.0, 1.0), np.ones(2), viscosity=1.0,
+    ...                                return_csr=True, dirichlet={"xmax": 1.0})
+    >>> A.toarray().tolist(), b.tolist()
+    ([[1.0, -1.0], [-1.0, 3.0]], [0.0, 2.0])
+    """
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    shape = tuple(int(s) for s in shape)
+    dim = len(shape)
+    ncell = int(np.prod(shape))
+    N = ncell + int(n_extra)
+    K = np.asarray(K, dtype=np.float64).ravel()
+    raise_collectively(
+        comm,
+        None if K.size == ncell else f"K has {K.size} values; the grid {shape} has {ncell} cells",
+    )
+    h = np.asarray(lengths, float) / np.asarray(shape)
+    r0, r1 = ownership_range(N, comm)
+    c0, c1 = min(r0, ncell), min(r1, ncell)
+    cells = np.arange(c0, c1)
+    ijk = np.unravel_index(cells, shape)
+    strides = np.array([int(np.prod(shape[a + 1 :])) for a in range(dim)])
+    rows_l, cols_l, vals_l = [], [], []
+    diag = np.zeros(r1 - r0)
+    rhs = np.zeros(r1 - r0)
+    Kc = K[cells]
+    dirichlet = dirichlet or {}
+    neumann = neumann or {}
+    for a in range(dim):
+        area = float(np.prod(np.delete(h, a)))
+        t_own = area * Kc / (viscosity * 0.5 * h[a])  # one-sided transmissibilities, Eq. (4.5)
+        for sgn, side in ((-1, SIDE_NAMES[2 * a]), (1, SIDE_NAMES[2 * a + 1])):
+            nb_i = ijk[a] + sgn
+            inside = (nb_i >= 0) & (nb_i < shape[a])
+            nb = cells + sgn * strides[a]
+            t_nb = area * K[np.where(inside, nb, cells)] / (viscosity * 0.5 * h[a])
+            T = harmonic_transmissibility(t_own, t_nb)
+            rows_l.append(cells[inside])
+            cols_l.append(nb[inside])
+            vals_l.append(-T[inside])
+            diag[: cells.size][inside] += T[inside]
+            bnd = ~inside
+            if side in dirichlet:
+                diag[: cells.size][bnd] += t_own[bnd]
+                rhs[: cells.size][bnd] += t_own[bnd] * dirichlet[side]
+            if side in neumann:
+                side_area = float(np.prod(np.asarray(lengths, float))) / float(lengths[a])
+                rhs[: cells.size][bnd] += neumann[side] * area / side_area
+    if source is not None:
+        rhs[: cells.size] += np.asarray(source)[cells]
+    if extra_connections is not None:
+        ea, eb, eT = (np.asarray(v) for v in extra_connections)
+        for p, q in ((ea, eb), (eb, ea)):
+            own = (p >= r0) & (p < r1)
+            rows_l.append(p[own])
+            cols_l.append(q[own])
+            vals_l.append(-eT[own])
+            np.add.at(diag, p[own] - r0, eT[own])
+    owned = np.arange(r0, r1)
+    rows = np.concatenate(rows_l + [owned]) - r0
+    cols = np.concatenate(cols_l + [owned])
+    vals = np.concatenate(vals_l + [diag])
+    csr = sp.csr_matrix((vals * scale, (rows, cols)), shape=(r1 - r0, N))
+    csr.sum_duplicates()
+    rhs = rhs * scale
+    if return_csr:
+        return csr, rhs
+    A = mat_from_local_csr(csr, N, comm)
+    A.setOption(PETSc.Mat.Option.SYMMETRIC, True)  # TPFA is symmetric
+    A.setOption(PETSc.Mat.Option.SYMMETRY_ETERNAL, True)
+    b = A.createVecLeft()
+    b.setArray(rhs)
+    return A, b

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from meshless_plugin.pc.testproblems import create_islands_problem, impes_mobility_sequence
+from meshless_plugin.problems.benchmarks import create_islands_problem, impes_mobility_sequence
 
 BENCH = Path(__file__).resolve().parents[2] / "comparisons" / "pc" / "bench_solvers.py"
 

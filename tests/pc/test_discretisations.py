@@ -6,14 +6,15 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from meshless_plugin.pc import set_appctx
-from meshless_plugin.pc.discretisations import (
+from meshless_plugin.problems.benchmarks import (
     DISCRETISATIONS,
     cell_centre_values,
     matrix_asymmetry,
     node_data,
     problem_operator,
 )
-from meshless_plugin.pc.testproblems import BAR, DARCY_M2_PER_MD, create_islands_problem, create_spe10_problem
+from meshless_plugin.problems.benchmarks import BAR, create_islands_problem, create_spe10_problem
+from meshless_plugin.io.spe10 import MILLIDARCY
 
 comm = MPI.COMM_WORLD
 PY = {"pc_type": "python"}
@@ -83,7 +84,7 @@ def test_sizes_and_data(islands):
     assert matrix_asymmetry(islands["fem"].A) < 1e-14
     # FEM node data: a node touching an island cell carries the island's label and permeability
     fem = islands["fem"]
-    assert np.all(fem.K[fem.labels >= 0] == 1e4 * DARCY_M2_PER_MD)
+    assert np.all(fem.K[fem.labels >= 0] == 1e4 * MILLIDARCY)
     # 12 neighbours per particle with f = 1.001 (distance h, sqrt(2) h, 2 h), TPFA's 5-point stencil
     nnz = {d: int(pr.A.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"]) for d, pr in islands.items()}
     assert nnz["tpfa"] == 5 * 48 * 48 - 4 * 48

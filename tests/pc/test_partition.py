@@ -10,7 +10,8 @@ from petsc4py import PETSc
 from scipy.sparse.csgraph import connected_components
 
 from meshless_plugin.pc import build_deflation_space, partition_graph, set_appctx
-from meshless_plugin.pc.testproblems import assemble_cartesian_tpfa, create_islands_problem
+from meshless_plugin.problems.benchmarks import create_islands_problem
+from meshless_plugin.reference.tpfa import assemble_cartesian_tpfa
 from meshless_plugin.pc.transfer import local_csr
 
 comm = MPI.COMM_WORLD
@@ -250,7 +251,7 @@ from mpi4py import MPI
 import dolfinx  # puts the system libmetis.so.5 (32-bit idx_t) into the global symbol scope
 {extra}
 from meshless_plugin.pc import partition_graph
-from meshless_plugin.pc.testproblems import assemble_cartesian_tpfa
+from meshless_plugin.reference.tpfa import assemble_cartesian_tpfa
 A, _ = assemble_cartesian_tpfa((12, 12), (1.0, 1.0), np.ones(144), MPI.COMM_SELF)
 try:
     print("counts", np.bincount(partition_graph(A, 4)).tolist())

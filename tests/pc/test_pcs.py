@@ -15,7 +15,8 @@ from meshless_plugin.pc import (
     set_appctx,
     set_coordinates,
 )
-from meshless_plugin.pc.testproblems import create_islands_problem, mat_from_local_csr
+from meshless_plugin._parallel import mat_from_local_csr
+from meshless_plugin.problems.benchmarks import create_islands_problem
 from meshless_plugin.pc.transfer import local_csr
 
 comm = MPI.COMM_WORLD
@@ -318,7 +319,7 @@ def test_contrast_range(problem, contrast):
     """DeflationPC (physics space, hypre inside) with CG and MsMBM with GMRES converge on the
     islands and the fractured reservoir from contrast 1e4 to 1e8 (32 x 32; measured serially and on
     2 ranks: deflation 7-9 iterations, MsMBM 24-58), and the solution is finite."""
-    from meshless_plugin.pc.testproblems import create_fractured_problem
+    from meshless_plugin.problems.benchmarks import create_fractured_problem
 
     make = create_islands_problem if problem == "islands" else create_fractured_problem
     with make(32, contrast, comm) as pr:

@@ -6,7 +6,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from meshless_plugin.pc import DeflationPC, physics_vectors
-from meshless_plugin.pc.testproblems import create_islands_problem, impes_mobility_sequence, mat_from_local_csr
+from meshless_plugin._parallel import mat_from_local_csr
+from meshless_plugin.problems.benchmarks import create_islands_problem, impes_mobility_sequence
 from meshless_plugin.pc.transfer import local_csr
 
 comm = MPI.COMM_WORLD

@@ -5,7 +5,7 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshless_plugin.pc.testproblems import (
+from meshless_plugin.problems.benchmarks import (
     create_fractured_problem,
     create_islands_problem,
     create_spe10_problem,

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from meshless_plugin.pc.testproblems import assemble_cartesian_tpfa, island_labels
+from meshless_plugin.problems.benchmarks import island_labels
+from meshless_plugin.reference.tpfa import assemble_cartesian_tpfa
 
 tpfa = pytest.importorskip("meshless_plugin.reference.tpfa")
 grids = pytest.importorskip("meshless_plugin.reference.grids")

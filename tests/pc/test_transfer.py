@@ -15,7 +15,7 @@ from meshless_plugin.pc import (
     subdomain_coarse_points,
     transfer_pair,
 )
-from meshless_plugin.pc.testproblems import cell_centres
+from meshless_plugin.problems.benchmarks import cell_centres
 
 comm = MPI.COMM_WORLD
 

@@ -1,5 +1,6 @@
 """SPE10 model 2 reader: shipped subset, full data (where available) and error messages."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -7,8 +8,12 @@ import pytest
 
 from meshless_plugin.io.spe10 import load_spe10_box, load_spe10_layer
 
-FULL = Path("/work/shared/data/spe10")
-needs_full = pytest.mark.skipif(not (FULL / "layers" / "layer_01.csv.gz").is_file(), reason="full SPE10 data not here")
+# The full field (layers/layer_01.csv.gz ... layer_85.csv.gz) is where MESHLESS_SPE10_PATH points, if set.
+FULL = Path(os.environ["MESHLESS_SPE10_PATH"]) if os.environ.get("MESHLESS_SPE10_PATH") else None
+needs_full = pytest.mark.skipif(
+    FULL is None or not (FULL / "layers" / "layer_01.csv.gz").is_file(),
+    reason="the full SPE10 field is not available: set MESHLESS_SPE10_PATH to a directory with layers/layer_KK.csv.gz",
+)
 
 
 def test_shipped_layer_85():

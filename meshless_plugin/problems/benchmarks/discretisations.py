@@ -1,13 +1,13 @@
 r"""The pressure test problems of section 5.4 of [Thesis]_ as TPFA, FEM (P1/Q1) or meshless (M-SPH) systems.
 
 :func:`problem_operator` builds the system of ``-div(K/mu grad p) = 0`` on a Cartesian box with the
-boundary conditions of :func:`~meshless_plugin.pc.testproblems.create_islands_problem` (Dirichlet
+boundary conditions of :func:`~meshless_plugin.problems.benchmarks.create_islands_problem` (Dirichlet
 values in Pa, Neumann data as the *total* inflow through a side in m^3/s, no flow elsewhere; 2D
 problems have a thickness of 1 m), scaled as the TPFA generators are (``A`` and ``b`` multiplied by
 ``scale = mu / K_ref``, so that the entries are O(1)). It reuses the project's assemblers:
 
 ``"tpfa"``
-    :func:`~meshless_plugin.pc.testproblems.assemble_cartesian_tpfa` (cell-centred, harmonic
+    :func:`~meshless_plugin.reference.tpfa.assemble_cartesian_tpfa` (cell-centred, harmonic
     transmissibilities): one unknown per cell, symmetric.
 ``"fem"``
     dolfinx Lagrange degree 1 on the box mesh of the grid: Q1 on quadrilaterals/hexahedra (default,
@@ -65,8 +65,9 @@ import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._parallel import raise_collectively
-from .testproblems import Problem, assemble_cartesian_tpfa, cell_centres, mat_from_local_csr
+from ..._parallel import mat_from_local_csr, raise_collectively
+from ...reference.tpfa import assemble_cartesian_tpfa
+from .problem import SIDES, Problem, cell_centres
 
 __all__ = [
     "DISCRETISATIONS",
@@ -83,7 +84,6 @@ DISCRETISATIONS = ("tpfa", "fem", "sph")
 #: ``fem_cell`` -> dolfinx cell type names in 2D and 3D
 FEM_CELLS = {"quadrilateral": ("quadrilateral", "hexahedron"), "triangle": ("triangle", "tetrahedron")}
 NODE_LABEL_RULES = ("closure", "interior")
-_SIDES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 
 
 def check_discretisation(name: Any, comm: Any = None, key: str = "discretisation") -> str:
@@ -116,7 +116,7 @@ def _check_inputs(shape, lengths, K, bc, comm) -> tuple[tuple[int, ...], npt.NDA
     L = np.asarray(lengths, float)
     K = np.asarray(K, float).ravel()
     msg = None
-    names = _SIDES[: 2 * dim]
+    names = SIDES[: 2 * dim]
     try:
         dirichlet, neumann = (dict(d or {}) for d in bc)
     except (TypeError, ValueError):
@@ -171,7 +171,7 @@ def problem_operator(
         default all ``-1``
     K_data : (N,) the permeability reported in ``Problem.K`` (default ``K_cells``; the generators
         pass ``K`` without the mobility)
-    name, extra : copied into the :class:`~meshless_plugin.pc.testproblems.Problem`
+    name, extra : copied into the :class:`~meshless_plugin.problems.benchmarks.Problem`
     fem_cell : ``"quadrilateral"`` (Q1 on quadrilaterals/hexahedra) or ``"triangle"`` (P1 on
         triangles/tetrahedra); FEM only
     node_labels : ``"closure"`` or ``"interior"``, the rule for labels at FEM nodes (module notes)
@@ -264,7 +264,7 @@ def _fem_problem(shape, lengths, K, Kd, lab, dirichlet, neumann, comm, scale, vi
     import dolfinx.mesh
     import ufl
 
-    from ..reference.fem import _neumann_terms, _side_facets
+    from ...reference.fem import neumann_terms, side_facets
 
     msg = None
     if fem_cell not in FEM_CELLS:
@@ -292,13 +292,13 @@ def _fem_problem(shape, lengths, K, Kd, lab, dirichlet, neumann, comm, scale, vi
     a = dolfinx.fem.form(m * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx)
     # Neumann: n . (K/mu) grad p = Q / |side| (inflow > 0), scaled
     side_area = float(np.prod(lengths)) / np.asarray(lengths)
-    qs = {s: float(q) * scale / side_area[_SIDES.index(s) // 2] for s, q in neumann.items()}
+    qs = {s: float(q) * scale / side_area[SIDES.index(s) // 2] for s, q in neumann.items()}
     zero = dolfinx.fem.Constant(mesh, PETSc.ScalarType(0.0))
-    Lform = zero * v * ufl.dx + _neumann_terms(mesh, qs, None, 1, v)
+    Lform = zero * v * ufl.dx + neumann_terms(mesh, qs, None, 1, v)
     L = dolfinx.fem.form(Lform)
     bcs = []
     for side, g in dirichlet.items():
-        facets, _ = _side_facets(mesh, side, None, "dirichlet")
+        facets, _ = side_facets(mesh, side, None, "dirichlet")
         dofs = dolfinx.fem.locate_dofs_topological(V, tdim - 1, facets)
         bcs.append(dolfinx.fem.dirichletbc(PETSc.ScalarType(g), dofs, V))
     Ad = fp.assemble_matrix(a, bcs=bcs, diagonal=1.0)  # rows and columns of Dirichlet dofs: SPD
@@ -332,10 +332,10 @@ def _fem_problem(shape, lengths, K, Kd, lab, dirichlet, neumann, comm, scale, vi
 
 def _sph_problem(shape, lengths, K, Kd, lab, dirichlet, neumann, comm, scale, viscosity, name, info,
                  smoothing_factor, scheme, kernel) -> Problem:
-    from ..cloud import create_cell_cloud
-    from ..kernels import get_kernel
-    from ..operators import assemble_isotropic
-    from ..problems.mirror import mirror_closure, reduce_mirror_ghosts
+    from ...cloud import create_cell_cloud
+    from ...kernels import get_kernel
+    from ...operators import assemble_isotropic
+    from ..mirror import mirror_closure, reduce_mirror_ghosts
 
     dim = len(shape)
     box = [[0.0, float(L)] for L in lengths]
@@ -349,14 +349,14 @@ def _sph_problem(shape, lengths, K, Kd, lab, dirichlet, neumann, comm, scale, vi
     side_area = float(np.prod(lengths)) / np.asarray(lengths)
     q_side = np.zeros(2 * dim)  # scaled flux density n . (K/mu) grad p per side (inflow > 0)
     for s, q in neumann.items():
-        q_side[_SIDES.index(s)] = float(q) * scale / side_area[_SIDES.index(s) // 2]
+        q_side[SIDES.index(s)] = float(q) * scale / side_area[SIDES.index(s) // 2]
     lo, hi = np.zeros(dim), np.asarray(lengths, float)
     tol = 1e-9 * float(hi.max())
 
     def g(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         out = np.zeros(len(p))
         for s, val in dirichlet.items():
-            a, up = _SIDES.index(s) // 2, _SIDES.index(s) % 2
+            a, up = SIDES.index(s) // 2, SIDES.index(s) % 2
             out[np.abs(p[:, a] - (hi[a] if up else lo[a])) <= tol] = float(val)
         return out
 

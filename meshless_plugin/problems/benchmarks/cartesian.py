@@ -1,15 +1,17 @@
-r"""Pressure test problems of section 5.4 of [Thesis]_ as distributed PETSc matrices.
+r"""The pressure test problems of section 5.4 of [Thesis]_ on Cartesian grids, as distributed PETSc matrices.
 
-Every generator returns a :class:`Problem` (the system scaled by ``mu / K_ref`` so that its
-entries are O(1); pressures in Pa): the matrix ``A`` (MPIAIJ), the right-hand side ``b``,
-the fine-point coordinates of the owned rows, the cell-wise permeability and integer labels of the
-high-permeability structures (islands or fractures, ``-1`` elsewhere) that the physics-based
-deflation vectors of section 5.4 need.
+Every generator returns a :class:`~meshless_plugin.problems.benchmarks.problem.Problem` (the system
+scaled by ``mu / K_ref`` so that its entries are O(1); pressures in Pa): the matrix ``A`` (MPIAIJ), the
+right-hand side ``b``, the coordinates of the owned unknowns, the permeability and the integer labels of
+the high-permeability structures (islands or fractures, ``-1`` elsewhere) that the physics-based
+deflation vectors of section 5.4 need. The preconditioners of :mod:`meshless_plugin.pc` take these
+arrays; they never see the generators.
 
-The discretisation is a cell-centred two-point flux approximation (TPFA) on a Cartesian grid with
-harmonic transmissibilities; cells are numbered lexicographically with ``x`` slowest, and rows are
-split by :func:`~meshless_plugin.cloud.ownership_range` (PETSc's contiguous split), so the assembled
-system does not depend on the number of ranks.
+The default discretisation is the cell-centred two-point flux approximation
+(:func:`~meshless_plugin.reference.tpfa.assemble_cartesian_tpfa`, Eqs. (4.4)-(4.5)); cells are numbered
+lexicographically with ``x`` slowest and rows split by PETSc's contiguous split, so the assembled system
+does not depend on the number of ranks. The islands and SPE10 problems also come as FEM or meshless
+(M-SPH) systems, see :mod:`.discretisations`.
 
 Problems
 --------
@@ -18,7 +20,9 @@ Problems
 - :func:`create_fractured_problem`: section 5.4.2, 30 random fractures of permeability
   ``1e6`` times the matrix, one fracture cell per crossed matrix cell, appended after the matrix
   cells (embedded discrete fractures).
-- :func:`create_spe10_problem`: SPE10 model 2, one layer (layer 85 by default) or a box of layers.
+- :func:`create_spe10_problem`: SPE10 model 2, one layer (layer 85 by default, shipped with the
+  package) or a box of layers (read by :mod:`meshless_plugin.io.spe10`: the full field needs
+  ``MESHLESS_SPE10_PATH``).
 - :func:`impes_mobility_sequence`: the total mobility of a two-phase displacement at a sequence of
   times, to build a sequence of pressure matrices with a fixed pattern.
 
@@ -30,217 +34,30 @@ References
 
 from __future__ import annotations
 
-import gzip
-import logging
 import os
-from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
 from mpi4py import MPI
-from petsc4py import PETSc
 
-from .._parallel import mat_from_local_csr, ownership_range, raise_collectively
-
-logger = logging.getLogger(__name__)
+from ..._parallel import raise_collectively
+from ...io.spe10 import MILLIDARCY, SPE10_CELL_SIZE_M, SPE10_SHAPE, load_spe10_layer
+from ...reference.tpfa import assemble_cartesian_tpfa
+from .discretisations import problem_operator
+from .problem import Problem, cell_centres, section_54_bc
 
 __all__ = [
-    "Problem",
-    "BAR",
-    "DARCY_M2_PER_MD",
-    "assemble_cartesian_tpfa",
-    "cell_centres",
-    "create_islands_problem",
-    "create_fractured_problem",
-    "fracture_groups",
     "FRACTURE_CONFIGS",
     "THESIS_FRACTURES",
+    "create_fractured_problem",
+    "create_islands_problem",
     "create_spe10_problem",
-    "load_spe10_permeability",
+    "fracture_groups",
     "impes_mobility_sequence",
     "island_labels",
-    "mat_from_local_csr",
+    "spe10_kx",
 ]
-
-BAR = 1.0e5
-DARCY_M2_PER_MD = 9.869233e-16
-DAY = 86400.0
-SPE10_DIR = os.environ.get("SPE10_DIR", "/work/shared/data/spe10")
-SPE10_SHAPE = (60, 220, 85)
-SPE10_CELL = (6.096, 3.048, 0.6096)
-
-
-@dataclass
-class Problem:
-    """A distributed pressure system ``A p = b`` with what the preconditioners need to know.
-
-    Attributes
-    ----------
-    A : PETSc.Mat
-        System matrix (MPIAIJ), rows split by ``ownership_range``.
-    b : PETSc.Vec
-        Right-hand side.
-    coordinates : (nloc, dim) array
-        Coordinates of the owned unknowns (cell centres; fracture-cell midpoints).
-    K : (nloc,) array
-        Permeability of the owned unknowns (m^2).
-    labels : (nloc,) int array
-        Structure labels of the owned unknowns (island/fracture id, ``-1`` elsewhere).
-    name : str
-    shape : tuple
-        Grid shape of the matrix cells.
-    n_matrix_cells : int
-        Global number of matrix (grid) cells; further unknowns are fracture cells.
-    """
-
-    A: PETSc.Mat
-    b: PETSc.Vec
-    coordinates: npt.NDArray[np.float64]
-    K: npt.NDArray[np.float64]
-    labels: npt.NDArray[np.int64]
-    name: str
-    shape: tuple[int, ...]
-    n_matrix_cells: int
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def destroy(self) -> None:
-        """Destroy the PETSc objects (collective)."""
-        self.A.destroy()
-        self.b.destroy()
-
-    def __enter__(self) -> "Problem":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.destroy()
-
-    def __repr__(self) -> str:
-        n = self.A.getSize()[0]
-        return f"Problem({self.name!r}, shape={self.shape}, N={n}, nnz={int(self.A.getInfo()['nz_used'])})"
-
-
-def cell_centres(shape: Sequence[int], lengths: Sequence[float], rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
-    """Centres of cells ``rows`` of a Cartesian grid numbered with ``x`` slowest.
-
-    Examples
-    --------
-    >>> cell_centres((2, 2), (2.0, 2.0), np.arange(4)).tolist()
-    [[0.5, 0.5], [0.5, 1.5], [1.5, 0.5], [1.5, 1.5]]
-    """
-    idx = np.unravel_index(np.asarray(rows), tuple(shape))
-    h = np.asarray(lengths, float) / np.asarray(shape)
-    return np.stack([(i + 0.5) * h[a] for a, i in enumerate(idx)], axis=1)
-
-
-def assemble_cartesian_tpfa(
-    shape: Sequence[int],
-    lengths: Sequence[float],
-    K: npt.NDArray[np.float64],
-    comm: Any = None,
-    *,
-    viscosity: float = 1.0e-3,
-    dirichlet: dict[str, float] | None = None,
-    neumann: dict[str, float] | None = None,
-    source: npt.NDArray[np.float64] | None = None,
-    extra_connections: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None,
-    n_extra: int = 0,
-    return_csr: bool = False,
-    scale: float = 1.0,
-) -> tuple[PETSc.Mat, PETSc.Vec] | tuple[sp.csr_matrix, npt.NDArray[np.float64]]:
-    r"""Cell-centred TPFA for :math:`-\nabla\cdot(K/\mu\,\nabla p) = q` on a Cartesian grid.
-
-    Parameters
-    ----------
-    shape : (nx, ny[, nz])
-    lengths : domain size per direction (m)
-    K : (N,) array, the whole grid's cell permeabilities (m^2), x-slowest numbering
-    viscosity : Pa s
-    dirichlet : side name (``"xmin"``, ``"xmax"``, ...) -> pressure (Pa); half-cell transmissibility
-    neumann : side name -> total inflow through that side (m^3/s), split over its faces by area
-    source : (N,) volumetric source per cell (m^3/s), optional
-    extra_connections : ``(a, b, T)`` two-point connections between any unknowns (global indices,
-        each listed once), e.g. fracture-fracture and matrix-fracture transmissibilities
-    n_extra : number of unknowns appended after the grid cells (fracture cells)
-    return_csr : return the owned rows as scipy CSR and the owned rhs instead of PETSc objects
-    scale : both ``A`` and ``b`` are multiplied by it (the solution is unchanged); the generators
-        below pass ``mu / K_matrix`` so that the entries are O(1) instead of O(1e-12) in SI units,
-        which keeps absolute tolerances (zero pivots, AMG thresholds) meaningful
-
-    Notes
-    -----
-    The face transmissibility between cells ``a`` and ``b`` is the harmonic average
-    ``T = |f| / (mu (dx/2/K_a + dx/2/K_b))``. Sides without a condition are no-flow.
-    """
-    comm = comm if comm is not None else MPI.COMM_WORLD
-    shape = tuple(int(s) for s in shape)
-    dim = len(shape)
-    ncell = int(np.prod(shape))
-    N = ncell + int(n_extra)
-    K = np.asarray(K, dtype=np.float64).ravel()
-    raise_collectively(
-        comm,
-        None if K.size == ncell else f"K has {K.size} values; the grid {shape} has {ncell} cells",
-    )
-    h = np.asarray(lengths, float) / np.asarray(shape)
-    r0, r1 = ownership_range(N, comm)
-    c0, c1 = min(r0, ncell), min(r1, ncell)
-    cells = np.arange(c0, c1)
-    ijk = np.unravel_index(cells, shape)
-    strides = np.array([int(np.prod(shape[a + 1 :])) for a in range(dim)])
-    rows_l, cols_l, vals_l = [], [], []
-    diag = np.zeros(r1 - r0)
-    rhs = np.zeros(r1 - r0)
-    Kc = K[cells]
-    side_names = (("xmin", "xmax"), ("ymin", "ymax"), ("zmin", "zmax"))
-    dirichlet = dirichlet or {}
-    neumann = neumann or {}
-    for a in range(dim):
-        area = float(np.prod(np.delete(h, a)))
-        for sgn, side in ((-1, side_names[a][0]), (1, side_names[a][1])):
-            nb_i = ijk[a] + sgn
-            inside = (nb_i >= 0) & (nb_i < shape[a])
-            nb = cells + sgn * strides[a]
-            Kn = K[np.where(inside, nb, cells)]
-            T = area / (viscosity * (0.5 * h[a] / Kc + 0.5 * h[a] / Kn))
-            rows_l.append(cells[inside])
-            cols_l.append(nb[inside])
-            vals_l.append(-T[inside])
-            diag[: cells.size][inside] += T[inside]
-            bnd = ~inside
-            if side in dirichlet:
-                Tb = area * Kc[bnd] / (viscosity * 0.5 * h[a])
-                diag[: cells.size][bnd] += Tb
-                rhs[: cells.size][bnd] += Tb * dirichlet[side]
-            if side in neumann:
-                side_area = float(np.prod(np.asarray(lengths, float))) / float(lengths[a])
-                rhs[: cells.size][bnd] += neumann[side] * area / side_area
-    if source is not None:
-        rhs[: cells.size] += np.asarray(source)[cells]
-    if extra_connections is not None:
-        ea, eb, eT = (np.asarray(v) for v in extra_connections)
-        for p, q in ((ea, eb), (eb, ea)):
-            own = (p >= r0) & (p < r1)
-            rows_l.append(p[own])
-            cols_l.append(q[own])
-            vals_l.append(-eT[own])
-            np.add.at(diag, p[own] - r0, eT[own])
-    owned = np.arange(r0, r1)
-    rows = np.concatenate(rows_l + [owned]) - r0
-    cols = np.concatenate(cols_l + [owned])
-    vals = np.concatenate(vals_l + [diag])
-    csr = sp.csr_matrix((vals * scale, (rows, cols)), shape=(r1 - r0, N))
-    csr.sum_duplicates()
-    rhs = rhs * scale
-    if return_csr:
-        return csr, rhs
-    A = mat_from_local_csr(csr, N, comm)
-    A.setOption(PETSc.Mat.Option.SYMMETRIC, True)  # TPFA is symmetric
-    A.setOption(PETSc.Mat.Option.SYMMETRY_ETERNAL, True)
-    b = A.createVecLeft()
-    b.setArray(rhs)
-    return A, b
 
 
 def island_labels(
@@ -266,10 +83,6 @@ def island_labels(
     return np.where(d < radius, ij[:, 0] * n_per_side + ij[:, 1], -1).astype(np.int64)
 
 
-def _bc_islands(lengths: Sequence[float]) -> tuple[dict[str, float], dict[str, float]]:
-    return {"xmax": 50.0 * BAR}, {"xmin": 5000.0 / DAY}
-
-
 def create_islands_problem(
     n: int = 100,
     contrast: float = 1.0e6,
@@ -287,27 +100,17 @@ def create_islands_problem(
     10 x 10 m, 64 islands of permeability ``contrast * k_matrix``, 1 cP, Neumann inflow of
     5000 m^3/day through the left side, 50 bar on the right. ``mobility`` (N,) multiplies ``K``
     (for a sequence of IMPES pressure matrices). ``discretisation`` ``"fem"`` or ``"sph"`` builds
-    the same problem with :func:`~meshless_plugin.pc.discretisations.problem_operator` (keyword
+    the same problem with :func:`~meshless_plugin.problems.benchmarks.discretisations.problem_operator` (keyword
     options such as ``fem_cell`` or ``smoothing_factor`` are passed on).
     """
     comm = comm if comm is not None else MPI.COMM_WORLD
     shape, lengths = (n, n), (10.0, 10.0)
     lab = island_labels(shape, lengths, n_per_side, radius)
-    K = np.where(lab >= 0, contrast, 1.0) * k_matrix_md * DARCY_M2_PER_MD
+    K = np.where(lab >= 0, contrast, 1.0) * k_matrix_md * MILLIDARCY
     Keff = K if mobility is None else K * mobility
-    dir_, neu = _bc_islands(lengths)
-    if discretisation != "tpfa" or discretisation_options:
-        from .discretisations import problem_operator
-
-        return problem_operator(discretisation, shape, lengths, Keff, (dir_, neu), comm,
-                                scale=1.0e-3 / (k_matrix_md * DARCY_M2_PER_MD), labels=lab, K_data=K,
-                                name="islands", extra={"contrast": contrast}, **discretisation_options)
-    A, b = assemble_cartesian_tpfa(shape, lengths, Keff, comm, dirichlet=dir_, neumann=neu,
-                                   scale=1.0e-3 / (k_matrix_md * DARCY_M2_PER_MD))
-    r0, r1 = A.getOwnershipRange()
-    rows = np.arange(r0, r1)
-    return Problem(A, b, cell_centres(shape, lengths, rows), K[rows], lab[rows], "islands", shape, n * n,
-                   {"lengths": lengths, "contrast": contrast})
+    return problem_operator(discretisation, shape, lengths, Keff, section_54_bc(), comm,
+                            scale=1.0e-3 / (k_matrix_md * MILLIDARCY), labels=lab, K_data=K,
+                            name="islands", extra={"contrast": contrast}, **discretisation_options)
 
 
 #: fracture lengths (fractions of the domain size) of the generator configurations
@@ -376,7 +179,7 @@ def create_fractured_problem(
     shape, lengths = (n, n), (10.0, 10.0)
     mu = 1.0e-3
     h = lengths[0] / n
-    Km = k_matrix_md * DARCY_M2_PER_MD
+    Km = k_matrix_md * MILLIDARCY
     Kf = contrast * Km
     a = aperture_fraction * h
     p0, p1 = _fracture_segments(n_fractures, lengths, seed, min_len, max_len)
@@ -429,7 +232,7 @@ def create_fractured_problem(
     conn = (np.concatenate(ea), np.concatenate(eb), np.concatenate(eT))
     mob_e = np.sqrt(mob[conn[0]] * mob[conn[1]])
     conn = (conn[0], conn[1], conn[2] * mob_e)
-    dir_, neu = _bc_islands(lengths)
+    dir_, neu = section_54_bc()
     A, b = assemble_cartesian_tpfa(shape, lengths, Kgrid, comm, viscosity=mu, dirichlet=dir_, neumann=neu,
                                    extra_connections=conn, n_extra=nf, scale=mu / Km)
     r0, r1 = A.getOwnershipRange()
@@ -501,15 +304,21 @@ def fracture_groups(
     return out
 
 
-def load_spe10_permeability(layers: Sequence[int] | int = 85, directory: str = SPE10_DIR) -> npt.NDArray[np.float64]:
-    """SPE10 model 2 ``kx`` (mD) of the given 1-based layers as a (60, 220, nl) array ``[i, j, k]``."""
-    layers = [layers] if isinstance(layers, int) else list(layers)
+def spe10_kx(layers: Sequence[int] | int = 85, path: str | os.PathLike[str] | None = None) -> npt.NDArray[np.float64]:
+    """SPE10 model 2 ``kx`` (mD) of the given 1-based layers as a ``(60, 220, nl)`` array ``[i, j, k]``.
+
+    Read with :func:`meshless_plugin.io.spe10.load_spe10_layer`: layer 85 is shipped with the package,
+    the others need ``MESHLESS_SPE10_PATH`` (or ``path``) pointing to the full data set.
+
+    Examples
+    --------
+    >>> spe10_kx(85).shape
+    (60, 220, 1)
+    """
+    layers = [layers] if isinstance(layers, (int, np.integer)) else list(layers)
     out = np.empty((SPE10_SHAPE[0], SPE10_SHAPE[1], len(layers)))
     for c, k in enumerate(layers):
-        path = os.path.join(directory, "layers", f"layer_{k:02d}.csv.gz")
-        with gzip.open(path, "rt") as fh:
-            data = np.loadtxt(fh, delimiter=",")
-        out[:, :, c] = data[:, 0].reshape(SPE10_SHAPE[1], SPE10_SHAPE[0]).T  # row r = i + 60 j
+        out[:, :, c] = load_spe10_layer(k, path)[:, :, 0]
     return out
 
 
@@ -518,7 +327,7 @@ def create_spe10_problem(
     comm: Any = None,
     *,
     mobility: npt.NDArray[np.float64] | None = None,
-    directory: str = SPE10_DIR,
+    path: str | os.PathLike[str] | None = None,
     kx: npt.NDArray[np.float64] | None = None,
     discretisation: str = "tpfa",
     **discretisation_options: Any,
@@ -526,38 +335,29 @@ def create_spe10_problem(
     """SPE10 model 2 pressure system on one layer (2D, 60 x 220) or several layers (3D).
 
     Boundary conditions as in section 5.4.1 (inflow 5000 m^3/day on ``xmin``, 50 bar on ``xmax``),
-    1 cP; the permeability is ``kx`` (isotropic, as ``kx = ky``; ``kz`` is used in 3D).
-    ``kx`` may be passed in (an ``(60, 220, nl)`` array in mD) to skip reading the files.
-    ``discretisation`` ``"fem"`` or ``"sph"``: as in :func:`create_islands_problem`.
+    1 cP; the permeability is ``kx``, isotropic (``kx = ky`` in SPE10; ``kz`` is not used).
+    ``kx`` may be passed in (an ``(60, 220, nl)`` array in mD) to skip reading the files; otherwise
+    :func:`spe10_kx` reads ``layers`` (from ``path``, ``MESHLESS_SPE10_PATH`` or the shipped
+    layer 85). ``discretisation`` ``"fem"`` or ``"sph"``: as in :func:`create_islands_problem`.
+    The labels mark the cells with ``K`` above 10 times the geometric mean (the channels).
     """
     comm = comm if comm is not None else MPI.COMM_WORLD
-    single = isinstance(layers, int)
+    single = isinstance(layers, (int, np.integer))
     if kx is None:
-        kx = load_spe10_permeability(layers, directory)
+        kx = spe10_kx(layers, path)
     if single or kx.shape[2] == 1:
         shape = SPE10_SHAPE[:2]
-        lengths = (SPE10_SHAPE[0] * SPE10_CELL[0], SPE10_SHAPE[1] * SPE10_CELL[1])
-        K = kx[:, :, 0].ravel() * DARCY_M2_PER_MD
+        lengths = (SPE10_SHAPE[0] * SPE10_CELL_SIZE_M[0], SPE10_SHAPE[1] * SPE10_CELL_SIZE_M[1])
+        K = kx[:, :, 0].ravel() * MILLIDARCY
     else:
         shape = (SPE10_SHAPE[0], SPE10_SHAPE[1], kx.shape[2])
-        lengths = tuple(s * c for s, c in zip(shape, SPE10_CELL))
-        K = kx.ravel() * DARCY_M2_PER_MD
+        lengths = tuple(s * c for s, c in zip(shape, SPE10_CELL_SIZE_M))
+        K = kx.ravel() * MILLIDARCY
     Keff = K if mobility is None else K * mobility
-    dir_, neu = _bc_islands(lengths)
-    if discretisation != "tpfa" or discretisation_options:
-        from .discretisations import problem_operator
-
-        return problem_operator(discretisation, shape, lengths, Keff, (dir_, neu), comm,
-                                scale=1.0e-3 / DARCY_M2_PER_MD, K_data=K, name="spe10",
-                                labels=np.where(K > 10 * np.exp(np.log(K).mean()), 0, -1),
-                                **discretisation_options)
-    A, b = assemble_cartesian_tpfa(shape, lengths, Keff, comm, dirichlet=dir_, neumann=neu,
-                                   scale=1.0e-3 / DARCY_M2_PER_MD)
-    r0, r1 = A.getOwnershipRange()
-    rows = np.arange(r0, r1)
-    lab = np.where(K[rows] > 10 * np.exp(np.log(K).mean()), 0, -1).astype(np.int64)
-    return Problem(A, b, cell_centres(shape, lengths, rows), K[rows], lab, "spe10", tuple(shape), K.size,
-                   {"lengths": lengths})
+    labels = np.where(K > 10 * np.exp(np.log(K).mean()), 0, -1).astype(np.int64)
+    return problem_operator(discretisation, shape, lengths, Keff, section_54_bc(), comm,
+                            scale=1.0e-3 / MILLIDARCY, K_data=K, name="spe10", labels=labels,
+                            **discretisation_options)
 
 
 def impes_mobility_sequence(
