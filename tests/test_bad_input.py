@@ -1,13 +1,12 @@
-"""Every bad input stops with a clear, collective error that names the key or particle."""
+"""Every bad input stops with a clear, collective error that names the key or particle (the command
+line's answers to bad input are in tests/test_cli.py)."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 from mpi4py import MPI
 
-from meshless_plugin.cli.main import main
 from meshless_plugin.cloud import create_box_cloud, create_cloud_from_points, find_neighbours
 from meshless_plugin.kernels import compute_sph_terms
 from meshless_plugin.operators import assemble_isotropic
@@ -114,16 +113,6 @@ def test_unknown_petsc_option_is_named():
     d = scene(solver={"ksp_type": "gmres", "pc_type": "jacobi", "ksp_rtoll": 1e-8})
     with pytest.raises(SceneError, match=r"unknown or unused PETSc option\(s\): ksp_rtoll"):
         run_scene(parse_scene(d))
-
-
-@pytest.mark.serial_only
-def test_cli_bad_scene_exits_nonzero_and_writes_nothing(tmp_path: Path, capsys):
-    bad = tmp_path / "bad.toml"
-    bad.write_text('name = "x"\n[domain]\nbox = [[0, 1], [0, 1]]\n[particles]\nn = [5, 5]\nlayout = "hex"\n')
-    out = tmp_path / "out.json"
-    assert main(["run", str(bad), "--json", str(out)]) == 2
-    assert "[particles] layout = 'hex'" in capsys.readouterr().err
-    assert not out.exists() and not list(tmp_path.glob(".out.json*"))
 
 
 def test_zero_corner_rows_are_named(comm):

@@ -1,21 +1,140 @@
-"""``python -m meshless_plugin run`` writes the documented JSON record."""
+"""The command lines: ``python -m meshless_plugin`` (run, compare, scenes) and ``python -m
+meshless_plugin.impact``: the documented JSON record, clean help, and clean answers to bad input."""
 
 import json
+import re
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
 import pytest
 from mpi4py import MPI
 
-from meshless_plugin.cli.main import main, scene_dir
-from meshless_plugin.problems import load_scene
+from meshless_plugin.cli.main import build_parser, main
+from meshless_plugin.io.scenes import SceneFileError, read_scene_toml, resolve_scene, shipped_scenes
+from meshless_plugin.problems import load_scene, scene_dir
 
+ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted(p for p in scene_dir().glob("*.toml") if tomllib.loads(p.read_text()).get("task") != "impact")
+RST = re.compile(r"``|:func:|:mod:|:class:|:data:|:meth:|\.\. ")
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_scenes_are_valid(path):
     load_scene(path)
+
+
+def test_shipped_scene_names_resolve():
+    assert resolve_scene("dirichlet_4_82") == scene_dir() / "dirichlet_4_82.toml"
+    assert load_scene("dirichlet_4_82.toml").name == load_scene(scene_dir() / "dirichlet_4_82.toml").name
+    impact = resolve_scene("plate_impact_al_cu_450", "impact")
+    assert impact.parent.name == "scenes" and impact.parent.parent.name == "impact"
+    assert {p.stem for p in shipped_scenes()} >= {"dirichlet_4_82", "plate_impact_al_cu_450"}
+    with pytest.raises(SceneFileError, match=r"no_such_scene.*no shipped scene of that name.*dirichlet_4_82"):
+        resolve_scene("no_such_scene")
+    with pytest.raises(SceneFileError, match="no shipped scene"):
+        resolve_scene("plate_impact_al_cu_450", "darcy")  # an impact scene is not a Darcy one
+
+
+def test_scene_file_errors_are_clean(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = \n")
+    with pytest.raises(SceneFileError, match=r"bad.toml: not valid TOML"):
+        read_scene_toml(bad)
+    with pytest.raises(SceneFileError, match="is not a file"):
+        read_scene_toml(tmp_path)
+
+
+def _help_texts(parser):
+    """The help of a parser and of each of its subcommands."""
+    out = {parser.prog: parser.format_help()}
+    for action in parser._actions:
+        if action.__class__.__name__ == "_SubParsersAction":
+            for name, sub in action.choices.items():
+                out[name] = sub.format_help()
+    return out
+
+
+def _check_help(parser):
+    for name, text in _help_texts(parser).items():
+        assert not RST.search(text), f"RST markup in the help of {name}:\n{text}"
+    for action in parser._actions:
+        if action.__class__.__name__ == "_SubParsersAction":
+            for name, sub in action.choices.items():
+                for a in sub._actions:
+                    assert a.help, f"{name}: argument {a.dest} has no help"
+                _check_help(sub)
+        else:
+            assert action.help, f"{parser.prog}: argument {action.dest} has no help"
+
+
+def test_help_reads_cleanly():
+    from meshless_plugin.impact.__main__ import build_parser as impact_parser
+
+    _check_help(build_parser())
+    _check_help(impact_parser())
+    assert "Exit codes" in build_parser().format_help()
+
+
+@pytest.mark.serial_only
+@pytest.mark.parametrize("module", ["meshless_plugin", "meshless_plugin.impact"])
+def test_help_and_version_from_a_shell(module):
+    import meshless_plugin
+
+    r = subprocess.run([sys.executable, "-m", module, "--version"], capture_output=True, text=True, cwd=ROOT,
+                       timeout=120)
+    assert r.returncode == 0 and meshless_plugin.__version__ in r.stdout
+    r = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, cwd=ROOT,
+                       timeout=120)
+    assert r.returncode == 0 and "usage: python -m " + module in r.stdout and not RST.search(r.stdout)
+
+
+@pytest.mark.serial_only
+def test_impact_cli_missing_file_and_bad_override_are_clean(tmp_path, capsys):
+    from meshless_plugin.impact.__main__ import main as impact_main
+
+    assert impact_main([str(tmp_path / "missing.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "missing.toml" in err and "no shipped scene" in err and "Traceback" not in err
+    assert impact_main(["plate_impact_al_cu_450", "--set", "t_end"]) == 2
+    assert "--set needs key=value" in capsys.readouterr().err
+    assert impact_main(["plate_impact_al_cu_450", "--set", "bodies.7.velocity=[1,0,0]"]) == 2
+    assert "no such place" in capsys.readouterr().err
+
+
+@pytest.mark.serial_only
+def test_impact_cli_resolves_a_shipped_name(tmp_path, capsys):
+    """A shipped impact scene by name, cut to a few steps, through the stand-alone runner."""
+    from meshless_plugin.impact.__main__ import main as impact_main
+
+    out = tmp_path / "r.json"
+    code = impact_main(["plate_impact_al_cu_450", "--json", str(out), "--set", "max_steps=3",
+                        "--set", "output.progress=false", "--set", "output.png=false",
+                        "--set", f"output.dir='{tmp_path / 'o'}'", "--set", "bodies.0.particles_across=2",
+                        "--set", "bodies.1.particles_across=2"])
+    assert code == 0, capsys.readouterr().err
+    assert json.loads(out.read_text())["status"] == "ok"
+
+
+@pytest.mark.serial_only
+def test_cli_missing_scene_and_bad_scene_exit_2_and_write_nothing(tmp_path: Path, capsys):
+    out = tmp_path / "out.json"
+    assert main(["run", str(tmp_path / "nope.toml"), "--json", str(out)]) == 2
+    assert "nope.toml" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[domain]\nbox = [[0, 1], [0, 1]]\n[particles]\nn = [5, 5]\nlayout = "hex"\n')
+    assert main(["run", str(bad), "--json", str(out)]) == 2
+    assert "[particles] layout = 'hex'" in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.glob(".out.json*"))
+    assert main(["run", "dirichlet_4_82", "--json", str(out), "--quiet"]) == 0  # a shipped name
+    assert json.loads(out.read_text())["scene"] == "dirichlet_4_82"
+
+
+def test_scenes_lists_both_kinds(capsys):
+    assert main(["scenes", "--kind", "impact"]) == 0
+    listed = capsys.readouterr().out
+    assert "plate_impact_al_cu_450" in listed and "dirichlet_4_82" not in listed
 
 
 def test_run_writes_the_json_record(tmp_path_factory):
@@ -28,12 +147,7 @@ def test_run_writes_the_json_record(tmp_path_factory):
             'perturbation = 0.2\nseed = 1\n[physics]\npermeability = "1 + x*y"\n'
             '[exact]\nsolution = "np.exp(x) * y + 1"\n[boundary]\ndirichlet = ["xmin", "ymin"]\n'
             'neumann = ["xmax", "ymax"]\n[method]\nscheme = "m-sph-harmonic"\nkernel = "quintic"\n'
-            '[solver]\nksp_type = "gmres"\npc_type = "ilu"\nksp_rtol = 1e-10\n'
-            if comm.size == 1 else
-            'name = "cli"\n[domain]\nbox = [[0, 1], [0, 1]]\n[particles]\nlayout = "perturbed"\nn = [13, 13]\n'
-            'perturbation = 0.2\nseed = 1\n[physics]\npermeability = "1 + x*y"\n'
-            '[exact]\nsolution = "np.exp(x) * y + 1"\n[boundary]\ndirichlet = ["xmin", "ymin"]\n'
-            'neumann = ["xmax", "ymax"]\n[method]\nscheme = "m-sph-harmonic"\nkernel = "quintic"\n')
+            + ('[solver]\nksp_type = "gmres"\npc_type = "ilu"\nksp_rtol = 1e-10\n' if comm.size == 1 else ""))
     comm.Barrier()
     assert main(["run", str(scene), "--json", str(out), "--quiet"]) == 0
     comm.Barrier()
@@ -41,11 +155,16 @@ def test_run_writes_the_json_record(tmp_path_factory):
     for key in ("scene", "method", "n_dofs", "n_ranks", "nnz", "memory", "diagnostics"):
         assert key in rec
     assert rec["n_dofs"] == 169 and rec["n_ranks"] == comm.size
-    for key in ("l2_rel", "l2", "max_abs"):
+    for key in ("l2_rel", "l2_rel_4_81", "l2", "max_abs"):
         assert rec["error"][key] >= 0
+    assert rec["error"]["unknowns"] == "non-Dirichlet"
     assert rec["error"]["l2_rel"] < 0.05  # 13 x 13 cloud, 20 % perturbation
-    for key in ("assemble", "setup", "solve", "total"):
+    steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
+    for key in steps + ("total", "wall"):
         assert rec["times"][key] >= 0
+    # each rank's total is the sum of its steps; the record holds the maximum over ranks of each
+    assert rec["times"]["total"] <= sum(rec["times"][k] for k in steps) * (1 + 1e-12)
+    assert rec["times"]["total"] >= max(rec["times"][k] for k in steps)
     assert rec["solver"]["converged"] is True and rec["solver"]["iterations"] > 0
     assert rec["method"]["scheme"] == "m-sph-harmonic" and rec["method"]["kernel"] == "quintic"
 
@@ -53,10 +172,12 @@ def test_run_writes_the_json_record(tmp_path_factory):
 def test_operator_task_reports_the_laplacian_error():
     from meshless_plugin.problems import parse_scene, run_scene
 
-    rec = run_scene(parse_scene({"name": "op", "task": "operator", "domain": {"box": [[2, 3], [2, 3]]},
+    res = run_scene(parse_scene({"name": "op", "task": "operator", "domain": {"box": [[2, 3], [2, 3]]},
                                  "particles": {"n": [21, 21], "smoothing_factor": 1.2},
                                  "exact": {"solution": "x**2 + y**2"}}))
+    rec = res.record
     assert rec["solver"]["iterations"] == 0 and "l2" in rec["error"]
+    assert res.solution is None and res.cloud is not None
     # exact in the interior, not at the boundary: the error is small but not zero
     assert 0 < rec["error"]["l2"] < 4.0
 
@@ -68,10 +189,10 @@ def test_gmsh_scene_runs_every_method(scheme, bound):
 
     from meshless_plugin.problems import parse_scene, run_scene
 
-    sc = load_scene(scene_dir() / "lshape_singular.toml")
+    sc = load_scene("lshape_singular")
     raw = copy.deepcopy(sc.raw)
     raw["domain"]["mesh_size"] = 0.2
     raw["method"]["scheme"] = scheme
-    rec = run_scene(parse_scene(raw, sc.path))
+    rec = run_scene(parse_scene(raw, sc.path)).record
     assert rec["solver"]["converged"]
     assert 0 < rec["error"]["l2_rel"] < bound

@@ -115,10 +115,10 @@ def _cells(raw, comm):
     sc = parse_scene(copy.deepcopy(raw))
     if sc.method["scheme"] == "tpfa":
         sc.solver = {}
-    rec = run_scene(sc, comm)
-    assert rec["solver"]["converged"]
+    res = run_scene(sc, comm)
+    assert res.record["solver"]["converged"]
     n_cells = int(np.prod(sc.particles["n"]))
-    return _gather_cells(comm, rec["_cell_ids"], rec["_cell_values"], n_cells), rec
+    return _gather_cells(comm, res.cell_ids, res.cell_values, n_cells), res.record
 
 
 @pytest.mark.parametrize("dim,scheme,method", [(2, "m-sph-harmonic", {}), (2, "mmpfa", {}),
@@ -140,7 +140,7 @@ def test_mirror_layer_solves_a_linear_field_exactly(comm):
     raw["exact"] = {"solution": "1 + x - 2 * y + 3 * z"}
     for k in ("dirichlet_value", "neumann_value"):
         del raw["boundary"][k]
-    rec = run_scene(parse_scene(raw), comm)
+    rec = run_scene(parse_scene(raw), comm).record
     assert rec["error"]["max_abs"] < 1e-9
 
 

@@ -23,12 +23,11 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshless_plugin.cli.main import scene_dir
 from meshless_plugin.io import write_csv
 from meshless_plugin.operators import assemble_isotropic, assemble_mmpfa, create_vector
 from meshless_plugin.problems import load_scene, parse_scene
 from meshless_plugin.problems.permeability import permeability_at_particles
-from meshless_plugin.problems.runner import build_cloud
+from meshless_plugin.problems.build import build_cloud
 
 
 DIRICHLET_DIAGONAL: float | str = "auto"
@@ -97,8 +96,8 @@ def main() -> None:
     DIRICHLET_DIAGONAL = args.dirichlet_diagonal if args.dirichlet_diagonal == "auto" else float(args.dirichlet_diagonal)
     out = Path(args.out)
     comm = MPI.COMM_WORLD
-    base = load_scene(scene_dir() / "spe10_layer85_60x60.toml")
-    raw3 = copy.deepcopy(load_scene(scene_dir() / "spe10_box60.toml").raw)
+    base = load_scene("spe10_layer85_60x60")
+    raw3 = copy.deepcopy(load_scene("spe10_box60").raw)
     raw3["particles"]["n"] = [args.n3d] * 3
     raw3["particles"]["smoothing_factor"] = 0.5005
     raw3["physics"]["permeability"] = f"spe10:box:1:{args.n3d}:1:{args.n3d}:1:{args.n3d}"

@@ -4,8 +4,8 @@ For layer 85 (60 x 60 cells on the unit square) and the box I, J, K = 1:n (n^3 c
 f = 0.5005, unit pressure drop in J, no flow elsewhere, every meshless scheme is solved with the
 default cell layout (``boundary_layer = "faces"``) and with mirrored ghost cells (``"mirror"``), and
 compared with TPFA on the same cells: ``max_rel`` (the maximum of the pointwise relative difference,
-the thesis' "maximum relative error"), ``l2_rel`` (Eq. (4.81)), ``max_diff_rel`` and ``l2_norm_rel``
-(see :func:`meshless_plugin.problems.compare.cell_difference`). Writes ``spe10_fig413.json`` and
+the thesis' "maximum relative error"), ``l2_rel_4_81`` (Eq. (4.81)), ``max_diff_rel`` and ``l2_rel``
+(``||u - u_TPFA|| / ||u_TPFA||``; see :func:`meshless_plugin.problems.errors.difference_record`). Writes ``spe10_fig413.json`` and
 ``.csv`` and prints a markdown table.
 
 Usage (from the repository root)::
@@ -50,12 +50,9 @@ def box_scene(n: int) -> dict[str, Any]:
 
 def solve_cells(raw: dict[str, Any], comm) -> tuple[np.ndarray, dict[str, Any]]:
     sc = parse_scene(copy.deepcopy(raw))
-    rec = run_scene(sc, comm)
+    res = run_scene(sc, comm)
     n_cells = int(np.prod(sc.particles["n"]))
-    u = _gather_cells(comm, rec["_cell_ids"], rec["_cell_values"], n_cells)
-    for k in [k for k in rec if k.startswith("_")]:
-        rec.pop(k)
-    return u, rec
+    return _gather_cells(comm, res.cell_ids, res.cell_values, n_cells), res.record
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -90,12 +87,12 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / "spe10_fig413.json", rows)
         write_csv(out / "spe10_fig413.csv", rows)
-        print("| case | layout | method | unknowns | max_rel (thesis) | l2_rel (4.81) | max_diff_rel | "
-              "l2_norm_rel | iterations | total s |")
+        print("| case | layout | method | unknowns | max_rel (thesis) | l2_rel_4_81 (4.81) | max_diff_rel | "
+              "l2_rel (norm) | iterations | total s |")
         print("|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             print(f"| {r['case']} | {r['layout']} | {r['method']} | {r['unknowns']} | {r['max_rel']:.2e} | "
-                  f"{r['l2_rel']:.2e} | {r['max_diff_rel']:.2e} | {r['l2_norm_rel']:.2e} | {r['iterations']}"
+                  f"{r['l2_rel_4_81']:.2e} | {r['max_diff_rel']:.2e} | {r['l2_rel']:.2e} | {r['iterations']}"
                   f"{'' if r['converged'] else ' (not converged)'} | "
                   f"{r['total_s']:.2f} |")
     return 0

@@ -61,7 +61,7 @@ def matrix_of(scene_dict, method):
     """The assembled matrix of a method (None for FEM) and its BC row mask."""
     from meshless_plugin.operators import assemble_isotropic, assemble_mmpfa
     from meshless_plugin.problems.permeability import permeability_at_particles
-    from meshless_plugin.problems.runner import build_cloud
+    from meshless_plugin.problems.build import build_cloud
 
     sc = parse_scene(scene_dict)
     if method in ("tpfa", "mpfa-o"):
@@ -126,15 +126,11 @@ def main() -> None:
             if method in ("tpfa", "mpfa-o") or method.startswith("fem"):
                 d["particles"] = {**d["particles"]}
             try:
-                rec = run_scene(parse_scene(d), comm)
+                res = run_scene(parse_scene(d), comm)
             except (ValueError, RuntimeError) as err:
                 records.append({"case": label, "method": method, "failed": str(err)[:200]})
                 continue
-            u = np.asarray(rec.pop("_solution"))
-            rec.pop("_cloud", None)
-            rec.pop("_points", None)
-            rec.pop("_cell_ids", None)
-            rec.pop("_cell_values", None)
+            rec, u = res.record, np.asarray(res.solution)
             umin = comm.allreduce(float(u.min()) if len(u) else np.inf, op=MPI.MIN)
             umax = comm.allreduce(float(u.max()) if len(u) else -np.inf, op=MPI.MAX)
             viol = comm.allreduce(int(np.sum((u < lo - 1e-8) | (u > hi + 1e-8))))  # beyond the solver tolerance

@@ -22,7 +22,6 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from meshless_plugin.cli.main import scene_dir
 from meshless_plugin.problems import load_scene, parse_scene, run_scene
 
 #: scene -> (equation, thesis figure for the new scheme, Fig.)
@@ -38,7 +37,7 @@ METHODS = ("mmpfa", "mmpfa-scheme-ii", "mpfa-o", "tpfa", "fem-p1")
 def run(scenes=tuple(TARGETS), methods=METHODS, n=None, comm=MPI.COMM_WORLD) -> list[dict]:
     out = []
     for name in scenes:
-        base = load_scene(scene_dir() / f"{name}.toml")
+        base = load_scene(name)
         for method in methods:
             raw = copy.deepcopy(base.raw)
             raw["method"]["scheme"] = method
@@ -46,12 +45,10 @@ def run(scenes=tuple(TARGETS), methods=METHODS, n=None, comm=MPI.COMM_WORLD) -> 
                 raw["particles"]["n"] = [n] * base.dim
             if method != "mmpfa" and not method.startswith("mmpfa"):
                 raw["solver"] = {}
-            rec = run_scene(parse_scene(raw, base.path), comm)
-            for k in [k for k in rec if k.startswith("_")]:
-                rec.pop(k)
+            rec = run_scene(parse_scene(raw, base.path), comm).record
             eq, thesis, fig = TARGETS[name]
             out.append({"scene": name, "case": eq, "fig": fig, "method": method, "n_dofs": rec["n_dofs"],
-                        "l2_rel": rec["error"]["l2_rel"], "thesis_new_scheme": thesis,
+                        "l2_rel_4_81": rec["error"]["l2_rel_4_81"], "thesis_new_scheme": thesis,
                         "converged": rec["solver"]["converged"], "time_total": rec["times"]["total"]})
     return out
 
@@ -60,8 +57,8 @@ def table(rows: list[dict]) -> str:
     lines = ["| case | method | unknowns | l2_rel (4.81) | thesis, new scheme | reached |",
              "|---|---|---:|---:|---:|---|"]
     for r in rows:
-        reached = ("**yes**" if r["l2_rel"] <= r["thesis_new_scheme"] else "**no**") if r["method"] == "mmpfa" else ""
-        lines.append(f"| {r['case']} (Fig. {r['fig']}) | {r['method']} | {r['n_dofs']} | {r['l2_rel']:.3e} | "
+        reached = ("**yes**" if r["l2_rel_4_81"] <= r["thesis_new_scheme"] else "**no**") if r["method"] == "mmpfa" else ""
+        lines.append(f"| {r['case']} (Fig. {r['fig']}) | {r['method']} | {r['n_dofs']} | {r['l2_rel_4_81']:.3e} | "
                      f"{r['thesis_new_scheme']:.3e} | {reached} |")
     return "\n".join(lines)
 
@@ -80,7 +77,7 @@ def main(argv=None) -> int:
         md = table(rows)
         (args.out / f"tensor_targets_np{comm.size}.md").write_text(md + "\n")
         print(md)
-    missed = [r for r in rows if r["method"] == "mmpfa" and not r["l2_rel"] <= r["thesis_new_scheme"]]
+    missed = [r for r in rows if r["method"] == "mmpfa" and not r["l2_rel_4_81"] <= r["thesis_new_scheme"]]
     return 1 if missed else 0
 
 

@@ -1,1 +1,1 @@
-"""Command line: ``python -m meshless_plugin run|compare|check``."""
+"""Command line: python -m meshless_plugin run | compare | scenes (see cli/main.py)."""

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 
 from .._parallel import raise_collectively
+from ..io.scenes import read_scene_toml
 from .bodies import Body, create_box_body, create_gmsh_body
 from .integrator import LeapfrogIntegrator, NonFiniteStateError
 from .materials import get_material
@@ -47,11 +48,12 @@ _SYM = {"planes"}
 
 
 def load_scene(path: str) -> dict[str, Any]:
-    """Read a TOML scene file."""
-    import tomllib
+    """Read an impact scene TOML file, by path or by the name of a shipped scene (``SCENE_DIR``).
 
-    with open(path, "rb") as f:
-        return tomllib.load(f)
+    Raises ``ValueError`` (:class:`~meshless_plugin.io.scenes.SceneFileError`) naming the file when
+    it is missing, unreadable or not valid TOML.
+    """
+    return read_scene_toml(path, "impact")[0]
 
 
 def _unknown(where: str, d: Any, allowed: set[str]) -> str | None:

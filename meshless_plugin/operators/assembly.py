@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from petsc4py import PETSc
 
-__all__ = ["create_aij", "create_aij_split", "create_vector", "vector_to_owned", "scale_dirichlet_rows",
+__all__ = ["create_aij", "create_aij_split", "create_vector", "scale_dirichlet_rows",
            "row_kinds", "SplitCSR"]
 
 
@@ -139,7 +139,3 @@ def create_vector(comm: Any, values_owned: npt.ArrayLike, n_global: int) -> PETS
     b.setArray(v)
     return b
 
-
-def vector_to_owned(v: PETSc.Vec) -> npt.NDArray[np.float64]:
-    """Copy of the owned entries of a PETSc vector."""
-    return np.array(v.getArray(readonly=True), copy=True)

@@ -7,9 +7,10 @@ coarsened by powers of two; scenes with cell-wise data such as SPE10 at their ow
   TPFA, MPFA-O, FEM P1, P2 and RT0/DG0;
 * tensor permeability: MMPFA Schemes II and III, TPFA (inconsistent for full tensors), MPFA-O, FEM;
 * no exact solution (SPE10): every method is measured against a TPFA solve on the same cells, at the
-  cell centres: ``l2_rel`` (Eq. (4.81), the L2 norm of the pointwise relative difference), ``max_rel``
-  (its maximum over the cells, the "maximum relative error" of Fig. 4.13), ``max_diff_rel``
-  (``max |u - u_TPFA| / max |u_TPFA|``) and ``l2_norm_rel`` (``||u - u_TPFA|| / ||u_TPFA||``);
+  cell centres (:func:`.errors.difference_record`): ``l2_rel`` (``||u - u_TPFA|| / ||u_TPFA||``),
+  ``l2_rel_4_81`` (Eq. (4.81), the L2 norm of the pointwise relative difference), ``max_rel`` (its
+  maximum over the cells, the "maximum relative error" of Fig. 4.13) and ``max_diff_rel``
+  (``max |u - u_TPFA| / max |u_TPFA|``);
 * gmsh domains (the L-shape): M-SPH, Schwaiger and Scheme III on the mesh vertices, TPFA on its
   cells, FEM P1/P2 on the mesh; levels halve ``[domain] mesh_size``.
 
@@ -33,8 +34,10 @@ import numpy as np
 from ..io import write_csv, write_json_atomic
 from ..io.plots import plot_convergence, plot_error_vs_time, plot_particle_field
 from .permeability import is_cellwise
-from .runner import exact_solution_of, run_scene
-from .scene import SceneError, load_scene, parse_scene
+from .build import exact_solution_of
+from .errors import difference_record
+from .runner import run_scene
+from .scene import SceneError, load_scene, parse_scene, scene_dir
 
 __all__ = ["run_comparison", "DEFAULT_SCENES", "methods_for", "cell_difference"]
 
@@ -105,21 +108,14 @@ def _threshold_costs(recs: list[dict], key: str = "l2_rel") -> dict[str, float |
     return out
 
 
-def cell_difference(u: np.ndarray, ref: np.ndarray) -> dict[str, float]:
-    """Differences of cell values ``u`` from a reference (equal cell volumes), where ``ref != 0``:
+def cell_difference(u: np.ndarray, ref: np.ndarray) -> dict[str, Any]:
+    """Cell values ``u`` against a reference on the same (equal-volume) cells, where both are finite:
+    :func:`.errors.difference_record` (``l2_rel``, ``l2_rel_4_81``, ``max_rel`` -- the "maximum
+    relative error" of Fig. 4.13 --, ``max_diff_rel``, ``l2``, ``max_abs``)."""
+    from mpi4py import MPI
 
-    ``l2_rel`` (Eq. (4.81): RMS of the pointwise relative difference), ``max_rel`` (its maximum, the
-    "maximum relative error" of Fig. 4.13), ``max_diff_rel`` (``max |u - ref| / max |ref|``) and
-    ``l2_norm_rel`` (``||u - ref|| / ||ref||``).
-    """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ok = np.isfinite(u) & (np.abs(ref) > 0)
-        d = u[ok] - ref[ok]
-        rel = float(np.sqrt(np.mean((d / ref[ok]) ** 2)))
-        mx = float(np.max(np.abs(d) / np.abs(ref[ok])))
-    return {"l2_rel": rel, "max_rel": mx,
-            "max_diff_rel": float(np.max(np.abs(d)) / max(float(np.max(np.abs(ref[ok]))), 1e-300)),
-            "l2_norm_rel": float(np.linalg.norm(d) / max(float(np.linalg.norm(ref[ok])), 1e-300))}
+    ok = np.isfinite(u) & np.isfinite(ref)
+    return difference_record(MPI.COMM_SELF, u, ref, np.ones(len(u)), ok)
 
 
 def _gather_cells(comm, ids, vals, n_cells):
@@ -134,8 +130,6 @@ def _gather_cells(comm, ids, vals, n_cells):
 def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick: bool = False) -> int:
     """Run the comparison; returns a process exit code."""
     from mpi4py import MPI
-
-    from ..cli.main import scene_dir
 
     comm = MPI.COMM_WORLD
     paths = scenes or [str(scene_dir() / f"{s}.toml") for s in DEFAULT_SCENES]
@@ -171,36 +165,29 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
             bar.set_postfix_str(f"{scene.name} {method} n={n}")
         try:
             if lev == 0:  # warm-up (JIT, caches, first-touch memory): not timed
-                warm = run_scene(sc, comm)
-                warm.pop("_cloud", None)
-                del warm
-            rec = run_scene(sc, comm)
+                run_scene(sc, comm)
+            res = run_scene(sc, comm)
         except (SceneError, NotImplementedError, RuntimeError) as err:
-            rec = {"scene": scene.name, "label": method, "failed": str(err), "n_dofs": 0}
-            records.append(rec)
+            records.append({"scene": scene.name, "label": method, "failed": str(err), "n_dofs": 0})
             if bar:
                 bar.update(1)
             continue
-        cloud = rec.pop("_cloud", None)
-        uh = rec.pop("_solution", None)
-        rec.pop("_points", None)
-        cids, cvals = rec.pop("_cell_ids", None), rec.pop("_cell_values", None)
-        if "solution" not in sc.exact and cids is not None and not scene.is_gmsh:
+        rec = res.record
+        if "solution" not in sc.exact and res.cell_ids is not None and not scene.is_gmsh:
             n_cells = int(np.prod(n))
-            glob = _gather_cells(comm, cids, cvals, n_cells)
+            glob = _gather_cells(comm, res.cell_ids, res.cell_values, n_cells)
             key = (scene.name, lev)
             if method == "tpfa":
                 refs[key] = glob
             ref = refs.get(key)
             if ref is not None:
-                diff = cell_difference(glob, ref)
-                rec["error"] = {**({k: 0.0 for k in diff} if method == "tpfa" else diff), "reference": "tpfa"}
+                rec["error"] = {**cell_difference(glob, ref), "reference": "tpfa"}
         rec["label"] = method
         rec["level"] = lev
         rec["scene_file"] = scene.path
         records.append(rec)
-        if cloud is not None and uh is not None and cloud.dim == 2:
-            finest[scene.name] = (cloud, uh, sc)
+        if res.cloud is not None and res.solution is not None and res.cloud.dim == 2:
+            finest[scene.name] = (res.cloud, res.solution, sc)
         if bar:
             bar.update(1)
     if bar:
@@ -220,28 +207,33 @@ def _write_report(outdir: Path, records: list[dict], nranks: int) -> None:
     write_json_atomic(outdir / "results.json", records)
     write_csv(outdir / "results.csv", [r for r in records if "failed" not in r])
     lines = ["# Side-by-side comparison: error against run time", "",
-             f"Ranks: {nranks}. Error: Eq. (4.81) (relative, volume-weighted) against the exact solution, "
-             "or against TPFA on the same cells where there is none (SPE10). Times in seconds; total = "
-             "what the method costs (cloud/grid + assemble + setup + solve).", ""]
+             f"Ranks: {nranks}. Errors (problems/errors.py) at each method's unknowns with their control "
+             "volumes, Dirichlet unknowns left out: l2_rel = ||u_h - u|| / ||u|| (discrete L2), (4.81) = the "
+             "thesis' pointwise relative norm ('-' where |u| comes near zero); against the exact solution, or "
+             "against TPFA on the same cells where there is none (SPE10). Times in seconds; total = what the "
+             "method costs (grid or cloud + coefficient + assemble + rhs + setup + solve).", ""]
     by_scene: dict[str, list[dict]] = {}
     for r in records:
         by_scene.setdefault(r["scene"], []).append(r)
+
+    def fmt(v: Any) -> str:
+        return "-" if v is None else f"{v:.3e}"
+
     for name, recs in by_scene.items():
         ok = [r for r in recs if "failed" not in r and "error" in r]
         plot_error_vs_time(str(outdir / f"{name}_error_vs_time.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
         plot_convergence(str(outdir / f"{name}_convergence.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
-        lines += [f"## {name}", "", "| method | unknowns | l2_rel | max_abs (max_rel vs TPFA) | norm-rel "
+        lines += [f"## {name}", "", "| method | unknowns | l2_rel | (4.81) | max_abs | max_rel (vs TPFA) "
                   "| max diff / max ref (vs TPFA) | iterations | assemble | setup | solve | total |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in sorted(recs, key=lambda r: (r["label"], r["n_dofs"])):
             if "failed" in r:
-                lines.append(f"| {r['label']} | - | failed: {r['failed'][:80]} | | | | | | | | |")
+                lines.append(f"| {r['label']} | - | failed: {r['failed'][:80]} | | | | | | | | | |")
                 continue
             e = r.get("error", {})
             t = r["times"]
-            lines.append(f"| {r['label']} | {r['n_dofs']} | {e.get('l2_rel', float('nan')):.3e} | "
-                         f"{e.get('max_abs', e.get('max_rel', float('nan'))):.3e} | "
-                         f"{e.get('l2_norm_rel', float('nan')):.3e} | {e.get('max_diff_rel', float('nan')):.3e} | "
+            lines.append(f"| {r['label']} | {r['n_dofs']} | {fmt(e.get('l2_rel'))} | {fmt(e.get('l2_rel_4_81'))} | "
+                         f"{fmt(e.get('max_abs'))} | {fmt(e.get('max_rel'))} | {fmt(e.get('max_diff_rel'))} | "
                          f"{r['solver']['iterations']} | "
                          f"{t['assemble']:.3f} | {t['setup']:.3f} | {t['solve']:.3f} | {t['total']:.3f} |")
         lines += ["", "Cost in seconds (total) to reach a relative error (log-log interpolation along the "

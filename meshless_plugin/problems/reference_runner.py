@@ -2,8 +2,10 @@
 
 Geometry: for ``layout = "cells"`` the grid has ``n`` cells per direction; for the lattice layouts
 (``"grid"``/``"perturbed"``) it has ``n - 1`` cells, so that the mesh vertices are the lattice
-particles and FEM P1 has as many unknowns as the meshless schemes. Errors are Eq. (4.81) at the cell
-centres (TPFA, MPFA-O, RT) or at the dofs (P1/P2). The record has the keys of the meshless runs.
+particles and FEM P1 has as many unknowns as the meshless schemes. Errors (:mod:`.errors`) are taken
+at each method's unknowns with their control volumes: the cell centres with the cell volumes (TPFA,
+MPFA-O, RT0/DG0), the dofs with the lumped FEM mass ``int phi_i dx`` (FEM), Dirichlet dofs left out.
+The record has the keys of the meshless runs (:mod:`.runner`).
 """
 
 from __future__ import annotations
@@ -15,9 +17,10 @@ from typing import Any
 import numpy as np
 from mpi4py import MPI
 
-from .exact import SERIES
+from .build import SceneResult, boundary_functions, exact_solution_of, gmsh_mesh
+from .errors import error_record, lumped_mass
 from .permeability import cell_array, is_cellwise
-from .scene import Scene, SceneError
+from .scene import SIDES, Scene, SceneError
 
 __all__ = ["run_reference_scene", "reference_grid_shape"]
 
@@ -27,34 +30,49 @@ def reference_grid_shape(scene: Scene) -> list[int]:
     return n if scene.particles["layout"] == "cells" else [k - 1 for k in n]
 
 
-def _finish(rec, comm, scene, exact, points, values, weights) -> dict[str, Any]:
-    """Errors (Eq. (4.81)) against the exact solution, total time, memory; the common record tail."""
+def _finish(rec, comm, scene, exact, points, values, weights, t_start, mask=None, unknowns="cells",
+            cells=(None, None)) -> SceneResult:
+    """Errors against the exact solution, total time, memory: the common record tail."""
     if exact is not None:
         ue = exact.u(points[:, : scene.dim])
-        rel, l2, mx = _rel_l2(comm, weights, values, ue)
-        rec["error"] = {"l2_rel": rel, "l2": l2, "max_abs": mx}
-    rec["times"]["total"] = sum(rec["times"].values())
-    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in rec["times"].items()}
+        rec["error"] = error_record(comm, values, ue, weights, mask, unknowns=unknowns)
+    times = rec.pop("times")
+    steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
+    t = {k: float(times.get(k, 0.0)) for k in steps}
+    t["total"] = sum(t.values())
+    t["wall"] = time.perf_counter() - t_start
+    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in t.items()}
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
     rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
     rec["diagnostics"] = {}
-    rec["_points"] = points
-    rec["_solution"] = values
-    return rec
+    return SceneResult(rec, solution=np.asarray(values), points=np.asarray(points), weights=np.asarray(weights),
+                       cell_ids=None if cells[0] is None else np.asarray(cells[0]),
+                       cell_values=None if cells[1] is None else np.asarray(cells[1]))
 
 
-def _rel_l2(comm, vol, uh, ue) -> tuple[float, float, float]:
-    e = uh - ue
-    den = comm.allreduce(float(np.sum(vol)))
-    zero = comm.allreduce(int(np.sum(np.abs(ue) <= 1e-300)))
-    if zero:
-        rel = np.sqrt(comm.allreduce(float(np.sum(vol * e * e)))) / max(
-            np.sqrt(comm.allreduce(float(np.sum(vol * ue * ue)))), 1e-300)
+def _fem_unknowns(res: Any, scene: Scene, all_boundary: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``(lumped mass, non-Dirichlet mask)`` of the owned dofs of a FEM solution."""
+    V = res.u.function_space
+    w = lumped_mass(V)
+    n = len(w)
+    keep = np.ones(n, bool)
+    if all_boundary:
+        import dolfinx.fem as fem
+        import dolfinx.mesh as dmesh
+
+        mesh = V.mesh
+        fdim = mesh.topology.dim - 1
+        mesh.topology.create_connectivity(fdim, mesh.topology.dim)
+        dofs = fem.locate_dofs_topological(V, fdim, dmesh.exterior_facet_indices(mesh.topology))
+        keep[dofs[dofs < n]] = False
     else:
-        rel = np.sqrt(comm.allreduce(float(np.sum(vol * (e / ue) ** 2))) / den)
-    l2 = np.sqrt(comm.allreduce(float(np.sum(vol * e * e))) / den)
-    mx = comm.allreduce(float(np.max(np.abs(e))) if len(e) else 0.0, op=MPI.MAX)
-    return float(rel), float(l2), float(mx)
+        box = np.asarray(scene.domain["box"], float)
+        x = np.asarray(res.dof_coordinates)[:n]
+        tol = 1e-9 * float(np.max(box[:, 1] - box[:, 0]))
+        for side in scene.boundary["dirichlet"]:
+            a, hi = divmod(SIDES.index(side), 2)
+            keep &= np.abs(x[:, a] - box[a, hi]) > tol
+    return w, keep
 
 
 def _permeability(scene: Scene, centres: np.ndarray) -> Any:
@@ -109,28 +127,16 @@ def _ufl_permeability(scene: Scene, mesh: Any) -> Any:
 
 
 def _bc(scene: Scene, exact):
-    from .exact import expression_function
-
+    """Dirichlet and Neumann data per side, for the reference assemblers."""
+    gD, gN, _ = boundary_functions(scene, exact)
     b = scene.boundary
-    dim = scene.dim
-    if "dirichlet_value" in b:
-        gD = expression_function(b["dirichlet_value"], "[boundary] dirichlet_value", dim)
-    else:
-        gD = exact.dirichlet if exact.dirichlet is not None else exact.u
-    if "neumann_value" in b:
-        fN = expression_function(b["neumann_value"], "[boundary] neumann_value", dim)
-        gN = lambda x, n: fN(x)  # noqa: E731
-    else:
-        gN = exact.flux if exact is not None else None
     dirichlet = {s: gD for s in b["dirichlet"]}
     neumann = {s: gN for s in b["neumann"] if s not in b["dirichlet"]}
     return dirichlet, neumann
 
 
-def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> dict[str, Any]:
+def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> SceneResult:
     """Solve a scene with the reference method named in ``[method] scheme``."""
-    from .runner import exact_solution_of
-
     comm = comm if comm is not None else MPI.COMM_WORLD
     scheme = scene.method["scheme"]
     if scene.task != "solve":
@@ -141,18 +147,13 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
         return _run_on_gmsh_mesh(scene, comm, prefix)
     from ..reference.grids import create_cartesian_grid
 
-    t0 = time.perf_counter()
+    t_start = time.perf_counter()
     shape = reference_grid_shape(scene)
     grid = create_cartesian_grid(scene.domain["box"], shape)
-    exact = exact_solution_of(scene) if "solution" in scene.exact else None
+    times: dict[str, float] = {"cloud": time.perf_counter() - t_start}
+    exact = exact_solution_of(scene) if "solution" in scene.exact else None  # not timed: not the method's cost
     dirichlet, neumann = _bc(scene, exact)
-    source = scene.physics.get("source")
-    if source is not None:
-        from .exact import expression_function
-
-        src = expression_function(source, "[physics] source", scene.dim)
-    else:
-        src = exact.source if exact is not None and exact.source is not None else None
+    src = boundary_functions(scene, exact)[2]
     options = dict(scene.solver) if scene.solver else None
     rec: dict[str, Any] = {"scene": scene.name, "task": scene.task,
                            "method": {"scheme": scheme, "grid": shape, "layout": scene.particles["layout"]},
@@ -160,6 +161,7 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
     if scheme in ("tpfa", "mpfa-o"):
         from ..reference.solve import solve_system
 
+        t0 = time.perf_counter()
         K = _permeability(scene, grid.cell_centres)
         t1 = time.perf_counter()
         if scheme == "tpfa":
@@ -167,10 +169,8 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
 
             A, b = assemble_tpfa(grid, K, dirichlet=dirichlet, neumann=neumann, source=src, comm=comm)
         else:
-            try:
-                from ..reference.mpfa import assemble_mpfa as assemble_mpfa_o
-            except ImportError as err:  # pragma: no cover
-                raise SceneError(f"[method] scheme = 'mpfa-o' is not available: {err}") from None
+            from ..reference.mpfa import assemble_mpfa as assemble_mpfa_o
+
             A, b = assemble_mpfa_o(grid, K, dirichlet=dirichlet, neumann=neumann, source=src, comm=comm)
         t2 = time.perf_counter()
         opts = options or ({"ksp_type": "cg", "pc_type": "hypre", "ksp_rtol": 1e-12} if scheme == "tpfa"
@@ -180,19 +180,21 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
         rec["nnz"] = int(A.getInfo()["nz_used"])
         A.destroy()
         b.destroy()
-        xc = grid.cell_centres[lo:hi]
-        vol = grid.volumes[lo:hi]
         rec["n_dofs"] = int(grid.num_cells)
-        rec["times"] = {"assemble": t2 - t1 + (t1 - t0), "setup": info["setup_time"], "solve": info["solve_time"]}
+        # the assemblers build matrix and right-hand side together: "rhs" is inside "assemble"
+        times.update(coefficient=t1 - t0, assemble=t2 - t1, setup=info["setup_time"], solve=info["solve_time"])
+        rec["times"] = times
         rec["solver"] = {"iterations": int(info["iterations"]), "converged": info["converged_reason"] > 0,
                          "reason": str(info["converged_reason"])}
-        points, values, weights = xc, uh, vol
-        rec["_cell_ids"], rec["_cell_values"] = np.arange(lo, hi), uh
-    elif scheme in ("fem-p1", "fem-p2", "fem-rt"):
+        return _finish(rec, comm, scene, exact, grid.cell_centres[lo:hi], uh, grid.volumes[lo:hi], t_start,
+                       cells=(np.arange(lo, hi), uh))
+    if scheme in ("fem-p1", "fem-p2", "fem-rt"):
         from ..reference.fem import solve_fem, solve_mixed_rt
         from ..reference.grids import grid_to_dolfinx
 
+        t0 = time.perf_counter()
         mesh = grid_to_dolfinx(grid, comm)
+        t1 = time.perf_counter()
         if is_cellwise(scene.physics["permeability"]):
             Kc = _permeability(scene, grid.cell_centres)
         else:
@@ -200,57 +202,53 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
                 Kc = _ufl_permeability(scene, mesh)
             except (TypeError, ValueError, AttributeError):  # e.g. Piecewise: fall back to cell values
                 Kc = _permeability(scene, grid.cell_centres)
-        t1 = time.perf_counter()
+        t2 = time.perf_counter()
         kw = dict(dirichlet=dirichlet, neumann=neumann, source=src, petsc_options=options,
                   petsc_options_prefix=prefix)
         if scheme == "fem-rt":
             res = solve_mixed_rt(mesh, Kc, **kw)
-            points, values = res.cell_centres, res.cell_values
         else:
             res = solve_fem(mesh, Kc, degree=1 if scheme == "fem-p1" else 2, **kw)
-            points, values = res.dof_coordinates, res.dof_values
-        rec["_cell_ids"], rec["_cell_values"] = np.asarray(res.cell_ids), np.asarray(res.cell_values)
-        weights = np.ones(len(values)) * (np.prod(np.diff(np.asarray(scene.domain["box"]), axis=1)) /
-                                          max(comm.allreduce(len(values)), 1))
         tm = res.timings
         rec["n_dofs"] = int(res.num_dofs)
-        rec["times"] = {"assemble": tm.get("forms", 0.0) + tm.get("assemble", 0.0) + (t1 - t0),
-                        "setup": tm.get("setup", 0.0), "solve": tm.get("solve", 0.0)}
+        times.update(cloud=times["cloud"] + t1 - t0, coefficient=t2 - t1,
+                     assemble=tm.get("forms", 0.0) + tm.get("assemble", 0.0),
+                     setup=tm.get("setup", 0.0), solve=tm.get("solve", 0.0))
+        rec["times"] = times
         rec["solver"] = {"iterations": int(res.iterations), "converged": res.converged_reason > 0,
                          "reason": str(res.converged_reason)}
         rec["nnz"] = None
-    else:  # pragma: no cover
-        raise SceneError(f"[method] scheme = {scheme!r} is not a reference method")
-    return _finish(rec, comm, scene, exact, points, values, weights)
+        cells = (res.cell_ids, res.cell_values)
+        if scheme == "fem-rt":  # the DG0 pressure: cell centres with the cell volumes
+            vol = np.full(len(res.cell_values), float(np.prod(np.diff(np.asarray(scene.domain["box"]), axis=1)))
+                          / grid.num_cells)
+            return _finish(rec, comm, scene, exact, res.cell_centres, res.cell_values, vol, t_start, cells=cells)
+        w, keep = _fem_unknowns(res, scene)
+        return _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
+                       unknowns="non-Dirichlet", cells=cells)
+    raise SceneError(f"[method] scheme = {scheme!r} is not a reference method")  # pragma: no cover
 
 
-def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> dict[str, Any]:
+def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> SceneResult:
     """TPFA (cell-centred on the mesh) or FEM on a gmsh scene's mesh, Dirichlet on every facet tag."""
-    from .exact import expression_function
-    from .runner import exact_solution_of, gmsh_mesh
-
     scheme = scene.method["scheme"]
     if scheme not in ("tpfa", "fem-p1", "fem-p2"):
         raise SceneError(f"[method] scheme = {scheme!r} is not available on gmsh meshes (tpfa, fem-p1, fem-p2)")
-    t0 = time.perf_counter()
+    t_start = time.perf_counter()
     mesh, _, facet_tags = gmsh_mesh(scene, comm)
+    times: dict[str, float] = {"cloud": time.perf_counter() - t_start}
     exact = exact_solution_of(scene) if "solution" in scene.exact else None
-    b = scene.boundary
-    gD = (expression_function(b["dirichlet_value"], "[boundary] dirichlet_value", scene.dim)
-          if "dirichlet_value" in b else exact.u)
+    gD, _, src = boundary_functions(scene, exact)
     tags = sorted({int(t) for t in comm.allgather(np.unique(facet_tags.values).tolist()) for t in t})
     dirichlet = {t: gD for t in tags}
-    src = scene.physics.get("source")
-    src = expression_function(src, "[physics] source", scene.dim) if src is not None else (
-        exact.source if exact is not None else None)
     rec: dict[str, Any] = {"scene": scene.name, "task": scene.task, "n_ranks": comm.size,
                            "method": {"scheme": scheme, "mesh": scene.domain["gmsh"],
                                       "mesh_size": scene.domain.get("mesh_size")}}
-    t1 = time.perf_counter()
     if scheme == "tpfa":
         from ..reference.solve import solve_system
         from ..reference.tpfa import assemble_tpfa, fv_data
 
+        t1 = time.perf_counter()
         fv = fv_data(mesh, facet_tags=facet_tags)
         A, bv = assemble_tpfa(mesh, 1.0, dirichlet=dirichlet, source=src, facet_tags=facet_tags)
         t2 = time.perf_counter()
@@ -260,24 +258,23 @@ def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> dict[str, Any]:
         A.destroy()
         bv.destroy()
         nown = fv.r1 - fv.r0
-        points = fv.xc[:nown]
-        weights = getattr(fv, "vol", np.ones(nown))[:nown] if hasattr(fv, "vol") else np.ones(nown)
-        values = uh
-        rec["times"] = {"assemble": t2 - t0, "setup": info["setup_time"], "solve": info["solve_time"]}
+        times.update(assemble=t2 - t1, setup=info["setup_time"], solve=info["solve_time"])
+        rec["times"] = times
         rec["solver"] = {"iterations": int(info["iterations"]), "converged": info["converged_reason"] > 0,
                          "reason": str(info["converged_reason"])}
-    else:
-        from ..reference.fem import solve_fem
+        return _finish(rec, comm, scene, exact, fv.xc[:nown], uh, fv.vol[:nown], t_start)
+    from ..reference.fem import solve_fem
 
-        res = solve_fem(mesh, 1.0, dirichlet=dirichlet, source=src, degree=1 if scheme == "fem-p1" else 2,
-                        facet_tags=facet_tags, petsc_options_prefix=prefix)
-        points, values = res.dof_coordinates, res.dof_values
-        weights = np.ones(len(values))
-        tm = res.timings
-        rec["n_dofs"] = int(res.num_dofs)
-        rec["nnz"] = None
-        rec["times"] = {"assemble": tm.get("forms", 0.0) + tm.get("assemble", 0.0) + (t1 - t0),
-                        "setup": tm.get("setup", 0.0), "solve": tm.get("solve", 0.0)}
-        rec["solver"] = {"iterations": int(res.iterations), "converged": res.converged_reason > 0,
-                         "reason": str(res.converged_reason)}
-    return _finish(rec, comm, scene, exact, points, values, weights)
+    res = solve_fem(mesh, 1.0, dirichlet=dirichlet, source=src, degree=1 if scheme == "fem-p1" else 2,
+                    facet_tags=facet_tags, petsc_options_prefix=prefix)
+    tm = res.timings
+    rec["n_dofs"] = int(res.num_dofs)
+    rec["nnz"] = None
+    times.update(assemble=tm.get("forms", 0.0) + tm.get("assemble", 0.0), setup=tm.get("setup", 0.0),
+                 solve=tm.get("solve", 0.0))
+    rec["times"] = times
+    rec["solver"] = {"iterations": int(res.iterations), "converged": res.converged_reason > 0,
+                     "reason": str(res.converged_reason)}
+    w, keep = _fem_unknowns(res, scene, all_boundary=True)
+    return _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
+                   unknowns="non-Dirichlet", cells=(res.cell_ids, res.cell_values))

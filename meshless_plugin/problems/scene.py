@@ -48,12 +48,13 @@ Keys (``*`` = required)::
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "SCHEMA", "SIDES"]
+from ..io.scenes import SceneFileError, read_scene_toml, shipped_scene_dirs
+
+__all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "scene_dir", "SCHEMA", "SIDES"]
 
 SIDES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 SCHEMES = ("m-sph", "m-sph-harmonic", "schwaiger", "brookshaw", "brookshaw-corrected", "mmpfa",
@@ -325,15 +326,15 @@ def gmsh_path(scene: Scene) -> Path:
     raise SceneError(f"[domain] gmsh = {name!r}: no such file next to the scene or among the shipped geometries")
 
 
+def scene_dir() -> Path:
+    """Folder of the Darcy scenes shipped with the package (``meshless_plugin/problems/scenes``)."""
+    return shipped_scene_dirs("darcy")[0]
+
+
 def load_scene(path: str | Path) -> Scene:
-    """Read and validate a scene file."""
-    p = Path(path)
+    """Read and validate a scene file, given by path or by the name of a shipped scene."""
     try:
-        text = p.read_text()
-    except OSError as err:
-        raise SceneError(f"cannot read scene {str(p)!r}: {err.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{p}: not valid TOML: {err}") from None
+        data, p = read_scene_toml(path, "darcy")
+    except SceneFileError as err:
+        raise SceneError(str(err)) from None
     return parse_scene(data, str(p))

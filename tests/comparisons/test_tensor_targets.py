@@ -9,5 +9,5 @@ def test_scheme_iii_reaches_the_thesis_errors_in_2d(comparison):
     assert len(rows) == 4 and all(r["converged"] for r in rows)
     for r in rows:
         if r["method"] == "mmpfa":
-            assert r["l2_rel"] <= r["thesis_new_scheme"], r
+            assert r["l2_rel_4_81"] <= r["thesis_new_scheme"], r
     assert "| (4.86) 2D (Fig. 4.8) | mmpfa |" in mod.table(rows)
