@@ -29,7 +29,7 @@ Notes
   radial gradients (2.31), (2.33), (2.34) by Lemma 4.2); this keeps (4.44) exact for quadratics on
   symmetric stencils also with (2.32). Our reading of the switch (4.45): Gamma* is used where it is definite
   (positive, or negative as it always is on one-sided 1D stencils, by Cauchy-Schwarz) with all
-  Cholesky pivots above 0.05 |tr Gamma*| / n. Elsewhere (Gamma* singular, as at the edges of a
+  Cholesky pivots above ``0.05 |tr Gamma*| / n``. Elsewhere (Gamma* singular, as at the edges of a
   lattice with f = 0.5005, or indefinite, as at most boundary particles in 2D) the row is normalised
   with Gamma. The thesis then also sets N~ = 0, which loses linear consistency at those rows (a
   residual of ~2e2 for a linear field on the unit patch); by default we keep N~, which makes these
