@@ -2,7 +2,8 @@
 # Set up meshless_plugin on a fresh machine and optionally run something with it.
 #
 #   ./setup.sh            set up only: Debian 13 FEniCSx stack + .venv with the project installed
-#   ./setup.sh test       set up, then run the whole test suite: serial, then under mpirun -n 2 and -n 3
+#   ./setup.sh test       set up, then lint (ruff), build the docs (warnings are errors), run the package's
+#                         doctests and the whole test suite: serial, then under mpirun -n 2 and -n 3
 #   ./setup.sh run        set up, then run the main job (the side-by-side comparison on the embedded default)
 #   ./setup.sh -- CMD...  set up, then run CMD inside the environment (e.g. ./setup.sh -- python -m meshless_plugin run S.toml)
 #
@@ -52,7 +53,8 @@ fi
 
 PKGS="python3-dolfinx-real python3-petsc4py-real python3-mpi4py python3-gmsh python3-meshio python3-pyvista \
 python3-numba python3-scipy python3-pytest python3-matplotlib python3-tqdm python3-hypothesis python3-sympy \
-python3-venv python3-pip python3-setuptools python3-psutil openmpi-bin xvfb"
+python3-venv python3-pip python3-setuptools python3-psutil openmpi-bin xvfb \
+python3-sphinx python3-myst-parser python3-numpydoc"
 missing=""
 for p in $PKGS; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
@@ -101,6 +103,16 @@ case "${1:-}" in
     python -m pytest -q -p no:cacheprovider --color=no tests "$@"
     mpirun_ 2 python -m pytest -q -p no:cacheprovider --color=no -x tests -m "not serial_only" "$@"
     mpirun_ 3 python -m pytest -q -p no:cacheprovider --color=no -x tests -m "mpi3" "$@"
+    # Then what people rely on besides the tests: the linter (ruff, the version pinned in pyproject.toml's
+    # "lint" extra, from PyPI into .venv), the docs (Sphinx, warnings are errors) and the package's doctests.
+    lint_req="$(python -c 'import tomllib; print(*tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["lint"])')"
+    if [ "$(ruff --version 2>/dev/null | sed 's/^ruff /ruff==/')" != "$lint_req" ]; then
+      python -m pip install -q --retries 2 --timeout 20 "$lint_req" >/dev/null \
+        || { echo "setup.sh: could not install $lint_req from PyPI (needed by ./setup.sh test)" >&2; exit 1; }
+    fi
+    ruff check meshless_plugin tests comparisons demos docs
+    python -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
+    python -m pytest -q -p no:cacheprovider --color=no --doctest-modules meshless_plugin
     ;;
   run)
     shift

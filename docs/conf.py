@@ -102,11 +102,14 @@ def write_demo_pages(app):
             tmp = page.with_suffix(".md.tmp")
             tmp.write_text(text)
             tmp.replace(page)
-    index = "# Demos\n\nEach page is a script of `demos/`, its comments rendered as text.\n\n```{toctree}\n:maxdepth: 1\n\n"
-    index += "".join(Path(n).stem + "\n" for n in names) + "```\n"
+    index = "\n".join([
+        "# Demos", "", "Each page is a script of `demos/`, its comments rendered as text.", "",
+        "```{toctree}", ":maxdepth: 1", "", *(Path(n).stem for n in names), "```", ""])
     idx = DEMO_PAGES / "index.md"
     if not idx.exists() or idx.read_text() != index:
-        idx.write_text(index)
+        tmp = idx.with_suffix(".md.tmp")
+        tmp.write_text(index)
+        tmp.replace(idx)
 
 
 # --- The thesis is cited in many docstrings as ``[Thesis]_``, each module with its own ``.. [Thesis]``
