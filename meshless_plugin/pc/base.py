@@ -29,12 +29,12 @@ logger = logging.getLogger(__name__)
 __all__ = [
     "APPCTX_ATTR",
     "PCBase",
+    "coordinates_from_function_space",
     "get_appctx",
+    "get_coordinates",
+    "options_prefix",
     "set_appctx",
     "set_coordinates",
-    "get_coordinates",
-    "coordinates_from_function_space",
-    "options_prefix",
 ]
 
 #: name under which the application data are composed with the PETSc PC object

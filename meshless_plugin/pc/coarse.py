@@ -14,7 +14,6 @@ References
 from __future__ import annotations
 
 import logging
-from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -25,7 +24,7 @@ from .._parallel import local_csr, mat_from_local_csr
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["galerkin_coarse_operator", "create_coarse_solver", "restriction_smoothed_basis", "check_coarse_solver"]
+__all__ = ["check_coarse_solver", "create_coarse_solver", "galerkin_coarse_operator", "restriction_smoothed_basis"]
 
 
 def galerkin_coarse_operator(A: PETSc.Mat, P: PETSc.Mat, R: PETSc.Mat | None = None,

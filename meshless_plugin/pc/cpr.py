@@ -13,7 +13,6 @@ with ``(A*_pp)^{-1}`` approximated by any PC (hypre, :class:`~meshless_plugin.pc
 from __future__ import annotations
 
 import logging
-from typing import Any
 
 import numpy as np
 from petsc4py import PETSc
@@ -23,7 +22,7 @@ from .base import PCBase, set_appctx
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["CPRPC", "quasi_impes_pressure_matrix", "field_index_sets"]
+__all__ = ["CPRPC", "field_index_sets", "quasi_impes_pressure_matrix"]
 
 
 def field_index_sets(A: PETSc.Mat, ordering: str = "interlaced", block_size: int = 2) -> tuple[PETSc.IS, PETSc.IS]:

@@ -52,7 +52,7 @@ from .transfer import (
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["DeflationPC", "build_deflation_space", "SPACE_NAMES", "coarse_points_from_options"]
+__all__ = ["SPACE_NAMES", "DeflationPC", "build_deflation_space", "coarse_points_from_options"]
 
 SPACE_NAMES = ("meshless", "subdomain", "levelset", "subdomain_levelset", "physics", "physics_complement")
 VARIANTS = ("adef2", "adef1", "bnn", "petsc")

@@ -23,7 +23,6 @@ import logging
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 from petsc4py import PETSc
 
 from .._parallel import raise_collectively
@@ -40,7 +39,7 @@ from .transfer import build_prolongation, build_restriction, coarse_spacing, tra
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["MultiscalePC", "ADMMSPC"]
+__all__ = ["ADMMSPC", "MultiscalePC"]
 
 
 class MultiscalePC(PCBase):

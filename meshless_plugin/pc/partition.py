@@ -38,7 +38,7 @@ from .._parallel import raise_collectively
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["partition_graph", "PARTITION_WEIGHTS", "METIS_MISSING"]
+__all__ = ["METIS_MISSING", "PARTITION_WEIGHTS", "partition_graph"]
 
 PARTITION_WEIGHTS = ("none", "coefficient")
 #: Largest METIS edge weight for ``weights="coefficient"`` (the weakest edges get 1).

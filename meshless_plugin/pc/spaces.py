@@ -17,7 +17,8 @@ References
 from __future__ import annotations
 
 import logging
-from typing import Any, Sequence
+from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -32,16 +33,16 @@ from .._parallel import gather_dense, local_csr, mat_from_local_csr, raise_colle
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "check_full_rank",
+    "independent_columns",
     "indicator_vectors",
-    "subdomain_vectors",
     "levelset_vectors",
-    "subdomain_levelset_vectors",
-    "physics_vectors",
     "meshless_vectors",
     "mixed_vectors",
-    "independent_columns",
-    "check_full_rank",
     "normalise_columns",
+    "physics_vectors",
+    "subdomain_levelset_vectors",
+    "subdomain_vectors",
 ]
 
 

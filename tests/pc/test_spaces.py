@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 from mpi4py import MPI
-from petsc4py import PETSc
 
 from meshless_plugin.pc import (
     build_prolongation,

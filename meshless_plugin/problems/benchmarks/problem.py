@@ -14,7 +14,8 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -70,7 +71,7 @@ class Problem:
         self.A.destroy()
         self.b.destroy()
 
-    def __enter__(self) -> "Problem":
+    def __enter__(self) -> Problem:
         return self
 
     def __exit__(self, *exc: object) -> None:
