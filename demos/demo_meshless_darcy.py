@@ -23,12 +23,11 @@ from pathlib import Path
 import numpy as np
 import ufl
 from mpi4py import MPI
-from petsc4py import PETSc
 
 import dolfinx
 import dolfinx.fem.petsc
-from meshless_plugin.cloud import create_cloud_from_mesh, to_function
-from meshless_plugin.operators import assemble_isotropic, create_vector
+from meshless_plugin.cloud import create_cloud_from_mesh
+from meshless_plugin.operators import LinearProblem
 from meshless_plugin.problems import expression_solution
 
 comm = MPI.COMM_WORLD
@@ -41,26 +40,20 @@ exact = expression_solution("2 + np.sin(np.pi*x)*np.exp(y)", 2,
 # ## Meshless: particles at the mesh vertices
 #
 # `create_cloud_from_mesh` distributes the particles as dolfinx distributes the P1 dofs, adds one
-# ghost layer, and sets $h = f\,h_p$ with $h_p$ the local spacing (Eq. (2.5)). Boundary particles
-# (dofs on exterior facets) carry the Dirichlet values.
+# ghost layer, and sets $h = f\,h_p$ with $h_p$ the local spacing (Eq. (2.5)). `LinearProblem` is the
+# meshless analogue of `dolfinx.fem.petsc.LinearProblem`: it assembles the M-SPH operator straight into a
+# PETSc matrix, puts the Dirichlet values on the boundary particles (dofs on exterior facets) and the
+# source elsewhere, solves with the given PETSc options, and hands the solution back as a dolfinx
+# `Function` on the P1 space the particles came from.
 
 # +
 cloud = create_cloud_from_mesh(mesh, "vertices", smoothing_factor=1.6)
-x = cloud.x[: cloud.n_owned]
-m = 1 + 0.5 * np.sin(2 * np.pi * cloud.x[:, 0]) * np.cos(np.pi * cloud.x[:, 1])
-on_boundary = cloud.boundary_mask()[: cloud.n_owned]
-op = assemble_isotropic(cloud, m, scheme="m-sph", dirichlet=on_boundary)
-b = create_vector(comm, np.where(on_boundary, exact.u(x), exact.source(x)), cloud.n_global)
-u_sph = op.A.createVecRight()
-ksp = PETSc.KSP().create(comm)
-ksp.setOptionsPrefix("demo_meshless_darcy_")
-ksp.setOperators(op.A)
-ksp.setType("gmres")
-ksp.getPC().setType("hypre")
-ksp.setTolerances(rtol=1e-10)
-ksp.setFromOptions()
-ksp.solve(b, u_sph)
-uh_sph = to_function(cloud, u_sph, name="u_msph")
+mobility = lambda x: 1 + 0.5 * np.sin(2 * np.pi * x[:, 0]) * np.cos(np.pi * x[:, 1])  # noqa: E731
+problem_sph = LinearProblem(cloud, mobility, scheme="m-sph", dirichlet="all", dirichlet_values=exact.u,
+                            source=exact.source, petsc_options_prefix="demo_meshless_darcy_",
+                            petsc_options={"ksp_type": "gmres", "pc_type": "hypre", "ksp_rtol": 1e-10})
+uh_sph = problem_sph.solve()
+uh_sph.name = "u_msph"
 # -
 
 # ## FEM P1 on the same mesh
@@ -100,7 +93,5 @@ try:
 except Exception as err:  # pragma: no cover - ADIOS2 may be missing
     if comm.rank == 0:
         print("no VTX output:", err)
-for obj in (ksp, b, u_sph):
-    obj.destroy()
-op.destroy()
+problem_sph.destroy()
 # -

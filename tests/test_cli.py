@@ -157,7 +157,7 @@ def test_run_writes_the_json_record(tmp_path_factory):
     assert rec["n_dofs"] == 169 and rec["n_ranks"] == comm.size
     for key in ("l2_rel", "l2_rel_4_81", "l2", "max_abs"):
         assert rec["error"][key] >= 0
-    assert rec["error"]["unknowns"] == "non-Dirichlet"
+    assert rec["error"]["measured_at"] == "non-Dirichlet"
     assert rec["error"]["l2_rel"] < 0.05  # 13 x 13 cloud, 20 % perturbation
     steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
     for key in steps + ("total", "wall"):

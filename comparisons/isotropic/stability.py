@@ -33,7 +33,6 @@ Writes CSV/JSON/PNG under ``--out``::
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import time
 from pathlib import Path
@@ -42,6 +41,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from meshless_plugin.cloud import create_box_cloud
+from meshless_plugin.io import write_csv
 from meshless_plugin.kernels import compute_sph_terms
 from meshless_plugin.operators import assemble_isotropic
 
@@ -202,14 +202,6 @@ def von_neumann(n: int, f: float, perturbation: float, seed: int, scheme: str, n
         "max_imag_interior": float(np.abs(lam[:, cls == 0].imag).max())}}
 
 
-def _write_csv(rows: list[dict], path: Path) -> None:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--n", type=int, default=20, help="particles per direction (even: interface between columns)")
@@ -242,7 +234,7 @@ def main(argv=None) -> int:
                         except ValueError as err:
                             rows.append({"n": args.n, "f": f, "perturbation": pert, "seed": seed,
                                          "scheme": s, "failed": str(err)[:200]})
-        _write_csv(rows, out / "stability_monotonicity.csv")
+        write_csv(out / "stability_monotonicity.csv", rows)
         summary["monotonicity"] = rows
         print(f"monotonicity: {len(rows)} cases [{time.perf_counter() - t0:.1f} s]", flush=True)
     if args.part in ("contrast", "all"):
@@ -257,7 +249,7 @@ def main(argv=None) -> int:
                             except ValueError as err:
                                 rows.append({"n": args.n, "f": f, "perturbation": pert, "seed": seed,
                                              "scheme": s, "contrast": c, "failed": str(err)[:200]})
-        _write_csv(rows, out / "stability_contrast.csv")
+        write_csv(out / "stability_contrast.csv", rows)
         summary["contrast"] = rows
         print(f"contrast: {len(rows)} cases [{time.perf_counter() - t0:.1f} s]", flush=True)
     if args.part in ("vonneumann", "all"):
@@ -267,7 +259,7 @@ def main(argv=None) -> int:
                 r = von_neumann(21 if not args.quick else 10, 1.2, pert, 0, s, args.nk)
                 vn_rows.append(r["summary"])
                 data[(pert, s)] = r
-        _write_csv(vn_rows, out / "stability_vonneumann.csv")
+        write_csv(out / "stability_vonneumann.csv", vn_rows)
         summary["vonneumann"] = vn_rows
         try:
             import matplotlib

@@ -34,6 +34,7 @@ from mpi4py import MPI
 
 from meshless_plugin.cloud import ownership_range
 from meshless_plugin.io.spe10 import SPE10_CELL_SIZE_M, load_spe10_layer
+from meshless_plugin.problems.errors import continuous_l2_error, weighted_norm
 from meshless_plugin.reference import (
     SIDE_NAMES,
     assemble_mpfa,
@@ -41,7 +42,6 @@ from meshless_plugin.reference import (
     create_cartesian_grid,
     create_distorted_grid,
     grid_to_dolfinx,
-    l2_error,
     solve_fem,
     solve_mixed_rt,
     solve_system,
@@ -92,9 +92,9 @@ def manufactured(dim: int):
 
 
 def fv_error(grid, x_owned, u):
+    """``[sum_K |K| (u_K - u(x_K))^2]^(1/2)`` over the cells (:func:`meshless_plugin.problems.errors.weighted_norm`)."""
     r0, r1 = ownership_range(grid.num_cells, comm)
-    e = x_owned - u(grid.cell_centres[r0:r1])
-    return float(np.sqrt(comm.allreduce(float(np.sum(grid.volumes[r0:r1] * e**2)))))
+    return weighted_norm(comm, x_owned - u(grid.cell_centres[r0:r1]), grid.volumes[r0:r1])
 
 
 def rate(h, e):
@@ -125,7 +125,7 @@ def run_fem(name, make_mesh, solver, levels, u, f, q, degree):
         r = solver(mesh, K2, {s: u for s in SIDE_NAMES[:3]}, {"ymax": q}, f, degree=degree,
                    petsc_options_prefix=f"conv_{name.replace(' ', '_')}_")
         hs.append(1.0 / n)
-        errs.append(l2_error(r.u, u))
+        errs.append(continuous_l2_error(r.u, u))
     return hs, errs
 
 

@@ -7,12 +7,13 @@ import json
 import math
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterable
+from typing import IO, Any, Iterable, Iterator
 
 import numpy as np
 
-__all__ = ["clean_record", "write_json_atomic", "write_csv", "flatten"]
+__all__ = ["clean_record", "atomic_write", "write_json_atomic", "write_csv", "flatten"]
 
 
 def clean_record(rec: Any) -> Any:
@@ -33,20 +34,28 @@ def clean_record(rec: Any) -> Any:
     return rec
 
 
-def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write JSON to a temporary file next to ``path`` and rename it into place."""
+@contextmanager
+def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kw: Any) -> Iterator[IO[Any]]:
+    """Open a temporary file next to ``path`` for writing and rename it onto ``path`` when the block
+    ends without an exception (otherwise the temporary file is removed and ``path`` is untouched)."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(clean_record(data), fh, indent=2)
-            fh.write("\n")
+        with os.fdopen(fd, mode, **open_kw) as fh:
+            yield fh
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
+    """Write JSON to a temporary file next to ``path`` and rename it into place."""
+    with atomic_write(path) as fh:
+        json.dump(clean_record(data), fh, indent=2)
+        fh.write("\n")
 
 
 def flatten(rec: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -64,15 +73,25 @@ def flatten(rec: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def write_csv(path: str | os.PathLike, records: Iterable[dict[str, Any]]) -> None:
-    """Flattened records as CSV (union of the keys, in first-seen order)."""
+    """Flattened records as CSV (union of the keys, in first-seen order; ``None``/NaN as empty cells),
+    written to a temporary file and renamed into place.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> write_csv(d / "r.csv", [{"a": 1, "b": {"c": 2.5}}, {"a": 3, "d": None}])
+    >>> print((d / "r.csv").read_text().strip())
+    a,b.c,d
+    1,2.5,
+    3,,
+    """
     rows = [flatten(r) for r in records]
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    with open(p, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
+    with atomic_write(path, newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, lineterminator="\n")
         w.writeheader()
         for r in rows:
             w.writerow(r)

@@ -151,23 +151,23 @@ def max_relative(comm: Any, uh: npt.ArrayLike, u: npt.ArrayLike, mask: npt.Array
 
 def error_record(comm: Any, uh: npt.ArrayLike, u: npt.ArrayLike, weights: npt.ArrayLike,
                  mask: npt.ArrayLike | None = None, zero_tol: float = ZERO_TOL,
-                 unknowns: str = "all") -> dict[str, Any]:
+                 measured_at: str = "all") -> dict[str, Any]:
     """The ``error`` table of a run record: ``l2_rel`` (:func:`relative_l2`), ``l2_rel_4_81``
     (:func:`pointwise_relative_l2`, ``None`` where undefined), ``l2`` (:func:`rms`), ``max_abs``,
-    and ``unknowns`` (a word on which unknowns were measured, e.g. ``"non-Dirichlet"``)."""
+    and ``measured_at`` (which unknowns were measured, e.g. ``"non-Dirichlet"``)."""
     uh = np.asarray(uh, float)
     u = np.asarray(u, float)
     e = uh - u
     return {"l2_rel": relative_l2(comm, uh, u, weights, mask),
             "l2_rel_4_81": pointwise_relative_l2(comm, uh, u, weights, mask, zero_tol),
-            "l2": rms(comm, e, weights, mask), "max_abs": max_abs(comm, e, mask), "unknowns": unknowns}
+            "l2": rms(comm, e, weights, mask), "max_abs": max_abs(comm, e, mask), "measured_at": measured_at}
 
 
 def difference_record(comm: Any, uh: npt.ArrayLike, ref: npt.ArrayLike, weights: npt.ArrayLike,
                       mask: npt.ArrayLike | None = None, zero_tol: float = ZERO_TOL) -> dict[str, Any]:
     """A solution against a reference solution at the same unknowns: the keys of :func:`error_record`
     plus ``max_rel`` (:func:`max_relative`) and ``max_diff_rel`` (``max |u_h - ref| / max |ref|``)."""
-    rec = error_record(comm, uh, ref, weights, mask, zero_tol, unknowns="reference")
+    rec = error_record(comm, uh, ref, weights, mask, zero_tol, measured_at="reference cells")
     rec["max_rel"] = max_relative(comm, uh, ref, mask, zero_tol)
     ref_max = max_abs(comm, ref, mask)
     rec["max_diff_rel"] = rec["max_abs"] / ref_max if ref_max > 0 else None
@@ -210,7 +210,8 @@ def continuous_l2_error(uh: Any, exact: Any, degree_raise: int = 3) -> float:
         Q = fem.functionspace(mesh, ("Lagrange", deg))
         eh = fem.Function(Q)
         gdim = mesh.geometry.dim
-        eh.interpolate(lambda x: np.asarray(exact(x[:gdim].T), float))
+        fun = exact
+        eh.interpolate(lambda x: np.broadcast_to(np.asarray(fun(x[:gdim].T), float), (x.shape[1],)).copy())
         exact = eh
     err = fem.form(ufl.inner(uh - exact, uh - exact) * ufl.dx)
     return float(np.sqrt(mesh.comm.allreduce(fem.assemble_scalar(err), op=MPI.SUM)))

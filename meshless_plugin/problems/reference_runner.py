@@ -30,12 +30,12 @@ def reference_grid_shape(scene: Scene) -> list[int]:
     return n if scene.particles["layout"] == "cells" else [k - 1 for k in n]
 
 
-def _finish(rec, comm, scene, exact, points, values, weights, t_start, mask=None, unknowns="cells",
+def _finish(rec, comm, scene, exact, points, values, weights, t_start, mask=None, measured_at="cells",
             cells=(None, None)) -> SceneResult:
     """Errors against the exact solution, total time, memory: the common record tail."""
     if exact is not None:
         ue = exact.u(points[:, : scene.dim])
-        rec["error"] = error_record(comm, values, ue, weights, mask, unknowns=unknowns)
+        rec["error"] = error_record(comm, values, ue, weights, mask, measured_at=measured_at)
     times = rec.pop("times")
     steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
     t = {k: float(times.get(k, 0.0)) for k in steps}
@@ -225,7 +225,7 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
             return _finish(rec, comm, scene, exact, res.cell_centres, res.cell_values, vol, t_start, cells=cells)
         w, keep = _fem_unknowns(res, scene)
         return _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
-                       unknowns="non-Dirichlet", cells=cells)
+                       measured_at="non-Dirichlet", cells=cells)
     raise SceneError(f"[method] scheme = {scheme!r} is not a reference method")  # pragma: no cover
 
 
@@ -277,4 +277,4 @@ def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> SceneResult:
                      "reason": str(res.converged_reason)}
     w, keep = _fem_unknowns(res, scene, all_boundary=True)
     return _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
-                   unknowns="non-Dirichlet", cells=(res.cell_ids, res.cell_values))
+                   measured_at="non-Dirichlet", cells=(res.cell_ids, res.cell_values))

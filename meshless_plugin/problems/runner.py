@@ -2,7 +2,7 @@
 
 :func:`run_scene` returns a :class:`SceneResult`: the JSON record that ``python -m meshless_plugin run``
 writes (``result.record``: keys ``scene, method, n_dofs, n_ranks, error.{l2_rel, l2_rel_4_81, l2,
-max_abs, unknowns}, times.{cloud, coefficient, assemble, rhs, setup, solve, total, wall},
+max_abs, measured_at}, times.{cloud, coefficient, assemble, rhs, setup, solve, total, wall},
 solver.{iterations, converged, reason, ...}``, plus ``nnz``, ``memory``, ``diagnostics``) and the data
 behind it (cloud, solution, points, control volumes, cell values).
 
@@ -138,7 +138,7 @@ def scene_errors(cloud: PointCloud, uh: npt.ArrayLike, exact: ExactSolution,
     """The error table of a meshless solve (:func:`.errors.error_record` with the particle volumes)."""
     n = cloud.n_owned
     return error_record(cloud.comm, uh, exact.u(cloud.x[:n]), cloud.volume[:n], mask,
-                        unknowns="cells" if "is_cell" in cloud.fields else "non-Dirichlet")
+                        measured_at="cells" if "is_cell" in cloud.fields else "non-Dirichlet")
 
 
 def _operator_task(scene: Scene, cloud: PointCloud, exact: ExactSolution, op: Any) -> dict[str, Any]:
@@ -158,7 +158,7 @@ def _operator_task(scene: Scene, cloud: PointCloud, exact: ExactSolution, op: An
         rel = relative_l2(comm, Au, q, V)
     except ValueError:
         rel = None  # zero source: a relative error is undefined
-    return {"l2_rel": rel, "l2": rms(comm, Au - q, V), "max_abs": max_abs(comm, Au - q), "unknowns": "all"}
+    return {"l2_rel": rel, "l2": rms(comm, Au - q, V), "max_abs": max_abs(comm, Au - q), "measured_at": "all"}
 
 
 def finish_record(rec: dict[str, Any], comm: Any, times: dict[str, float], t_start: float,
