@@ -30,8 +30,8 @@ from dolfinx import fem, mesh
 from dolfinx.fem.petsc import LinearProblem
 from mpi4py import MPI
 
-from meshless_plugin.pc import coordinates_from_function_space, set_coordinates
 from meshless_plugin.io.spe10 import load_spe10_layer
+from meshless_plugin.pc import coordinates_from_function_space, set_coordinates
 
 comm = MPI.COMM_WORLD
 out = Path("out_spe10_pc")

@@ -161,7 +161,7 @@ def _run_once(pr, name, opts, rtol, max_it):
     comm.Barrier()
     t0, c0 = time.perf_counter(), time.process_time()
     ksp.setUp()
-    t1, c1 = time.perf_counter(), time.process_time()
+    t1 = time.perf_counter()
     ksp.solve(pr.b, x)
     t2, c2 = time.perf_counter(), time.process_time()
     res = dict(its=ksp.getIterationNumber(), reason=int(ksp.getConvergedReason()),
@@ -268,8 +268,8 @@ def main() -> None:
                         f"({'CG' if pr.extra.get('symmetric', True) else 'GMRES(200)'}, true residual, "
                         f"{args.discretisation}), "
                         f"load average {_load()}")
-        PETSc.Sys.Print(f"{'solver':28s} {'its':>5s} {'reason':>6s} {'setup':>8s} {'solve':>8s} {'total':>8s} {'ratio':>6s} "
-                        f"{'cpu':>8s} {'ratio':>6s}")
+        PETSc.Sys.Print(f"{'solver':28s} {'its':>5s} {'reason':>6s} {'setup':>8s} {'solve':>8s} "
+                        f"{'total':>8s} {'ratio':>6s} {'cpu':>8s} {'ratio':>6s}")
         _run_once(pr, "hypre", SOLVERS["hypre"], args.rtol, args.max_it)  # warm-up (library loading)
         # repeats interleaved over the solvers (repeat-major), best total per solver: every solver
         # samples the same periods of the machine's (shared) load; a solver that did not converge
@@ -307,8 +307,8 @@ def main() -> None:
                          discretisation=args.discretisation)
                 mats.append((q.A, q.b))
             PETSc.Sys.Print(f"-- sequence of {args.steps} solves (mobility ratio 5, moving front)")
-            PETSc.Sys.Print(f"{'solver':28s} {'its(mean)':>9s} {'its(max)':>8s} {'fails':>5s} {'total':>8s} {'ratio':>6s} "
-                            f"{'cpu':>8s} {'ratio':>6s}")
+            PETSc.Sys.Print(f"{'solver':28s} {'its(mean)':>9s} {'its(max)':>8s} {'fails':>5s} "
+                            f"{'total':>8s} {'ratio':>6s} {'cpu':>8s} {'ratio':>6s}")
             best = run_sequences(pr, mats, args.seq_solvers, args.rtol, args.max_it, args.seq_repeat)
             ref = best["hypre"] if "hypre" in best else None
             for name in args.seq_solvers:

@@ -6,6 +6,7 @@ Same solvers as partition_islands.py, Z = subdomain_vectors(partition_graph(A, 6
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
+
 from meshless_plugin.pc import DeflationPC, partition_graph, subdomain_vectors
 from meshless_plugin.problems.benchmarks import create_islands_problem
 

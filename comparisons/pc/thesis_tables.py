@@ -57,6 +57,7 @@ import scipy.sparse.linalg as spla
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from meshless_plugin._parallel import local_csr, mat_from_local_csr
 from meshless_plugin.pc import (
     ADMMSPC,
     DeflationPC,
@@ -68,7 +69,6 @@ from meshless_plugin.pc import (
     subdomain_coarse_points,
     subdomain_vectors,
 )
-from meshless_plugin._parallel import local_csr, mat_from_local_csr
 from meshless_plugin.problems.benchmarks import (
     THESIS_FRACTURES,
     create_fractured_problem,

@@ -35,7 +35,13 @@ from .coarse import (
 )
 from .deflation import build_deflation_space, coarse_points_from_options
 from .spaces import check_full_rank, mixed_vectors
-from .transfer import build_prolongation, build_restriction, coarse_spacing, transfer_pair, transpose
+from .transfer import (
+    build_prolongation,
+    build_restriction,
+    coarse_spacing,
+    transfer_pair,
+    transpose,
+)
 
 logger = logging.getLogger(__name__)
 

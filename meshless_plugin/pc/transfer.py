@@ -408,7 +408,8 @@ def build_restriction(
     ``order=1`` is the first-order consistent restriction (5.36)-(5.37), a Taylor expansion about
     each fine point with the corrected fine gradient ``G`` (:func:`fine_gradient`):
     :math:`p_C(X_J) = \sum_I \phi_{JI}[p_I + (X_J - \xi_I)\cdot\nabla^* p_I]`, i.e.
-    ``R^T = Phi^T + sum_a G_a^T (Phi^T diag(X_a) - diag(xi_a) Phi^T)``. With normalised weights it is exact for linear ``p_F``. (The printed
+    ``R^T = Phi^T + sum_a G_a^T (Phi^T diag(X_a) - diag(xi_a) Phi^T)``. With normalised weights it
+    is exact for linear ``p_F``. (The printed
     (5.36) has ``xi_J . G_2``; by analogy with (5.33)-(5.34) it must be ``xi_J . G_1``, which is
     what is implemented.)
     """

@@ -33,15 +33,14 @@ References
 from __future__ import annotations
 
 import logging
-from typing import Any
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
-
-import scipy.sparse as sp
 
 from .._parallel import mat_from_local_csr, ownership_range, raise_collectively
 from ._fv import (

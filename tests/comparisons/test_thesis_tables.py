@@ -42,7 +42,12 @@ def test_admms_fine_level_operator():
     import numpy as np
     from petsc4py import PETSc
 
-    from meshless_plugin.pc import ADMMSPC, build_prolongation, lattice_coarse_points, physics_vectors
+    from meshless_plugin.pc import (
+        ADMMSPC,
+        build_prolongation,
+        lattice_coarse_points,
+        physics_vectors,
+    )
     from meshless_plugin.pc.transfer import gather_dense
     from meshless_plugin.problems.benchmarks import create_islands_problem
 
@@ -78,7 +83,11 @@ def test_thesis_fractured_model_and_groups(comparison):
     """The thesis-like model: 10277 unknowns (section 5.4.2); pieces of the 10 x 10 partition (Fig. 5.6)."""
     import numpy as np
 
-    from meshless_plugin.problems.benchmarks import THESIS_FRACTURES, create_fractured_problem, fracture_groups
+    from meshless_plugin.problems.benchmarks import (
+        THESIS_FRACTURES,
+        create_fractured_problem,
+        fracture_groups,
+    )
 
     tables = comparison("pc/thesis_tables")
     comm = MPI.COMM_WORLD

@@ -5,16 +5,18 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from meshless_plugin.io.spe10 import MILLIDARCY
 from meshless_plugin.pc import set_appctx
 from meshless_plugin.problems.benchmarks import (
+    BAR,
     DISCRETISATIONS,
     cell_centre_values,
+    create_islands_problem,
+    create_spe10_problem,
     matrix_asymmetry,
     node_data,
     problem_operator,
 )
-from meshless_plugin.problems.benchmarks import BAR, create_islands_problem, create_spe10_problem
-from meshless_plugin.io.spe10 import MILLIDARCY
 
 comm = MPI.COMM_WORLD
 PY = {"pc_type": "python"}

@@ -10,9 +10,9 @@ from petsc4py import PETSc
 from scipy.sparse.csgraph import connected_components
 
 from meshless_plugin.pc import build_deflation_space, partition_graph, set_appctx
+from meshless_plugin.pc.transfer import local_csr
 from meshless_plugin.problems.benchmarks import create_islands_problem
 from meshless_plugin.reference.tpfa import assemble_cartesian_tpfa
-from meshless_plugin.pc.transfer import local_csr
 
 comm = MPI.COMM_WORLD
 NEEDS_METIS = "pymetis is not installed (optional; `pip install pymetis` or ./setup.sh)"

@@ -6,6 +6,7 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from meshless_plugin._parallel import mat_from_local_csr
 from meshless_plugin.pc import (
     ADMMSPC,
     CPRPC,
@@ -15,9 +16,8 @@ from meshless_plugin.pc import (
     set_appctx,
     set_coordinates,
 )
-from meshless_plugin._parallel import mat_from_local_csr
-from meshless_plugin.problems.benchmarks import create_islands_problem
 from meshless_plugin.pc.transfer import local_csr
+from meshless_plugin.problems.benchmarks import create_islands_problem
 
 comm = MPI.COMM_WORLD
 
@@ -165,7 +165,6 @@ def test_deflation_reuse_and_set_coordinates(islands):
     ksp.solve(islands.b, x)
     assert ksp.getConvergedReason() > 0
     assert ctx.space_builds == 1 and ctx.setup_count == 2
-    viewer = PETSc.Viewer.STRING().createString(size=4096) if hasattr(PETSc.Viewer, "createString") else None
     ksp.view()  # -ksp_view path
     for k in ("r_deflation_space", "r_deflation_n_coarse"):
         opts.delValue(k)
@@ -257,15 +256,17 @@ def block_system(pr, coupling=0.1):
     T = local_csr(pr.A)
     n, N = T.shape[0], pr.A.getSize()[0]
     r0 = pr.A.getOwnershipRange()[0]
-    d = np.abs(T.diagonal(k=r0)) if False else np.asarray(T[np.arange(n), np.arange(r0, r0 + n)]).ravel()
+    d = np.asarray(T[np.arange(n), np.arange(r0, r0 + n)]).ravel()
     Ti = T.tocoo()
-    rows, cols, vals = [], [], []
-    rows += [2 * (Ti.row + r0)]; cols += [2 * Ti.col]; vals += [Ti.data]  # A_pp
-    rows += [2 * (Ti.row + r0) + 1]; cols += [2 * Ti.col]; vals += [-coupling * Ti.data]  # A_sp
-    rows += [2 * (Ti.row + r0) + 1]; cols += [2 * Ti.col + 1]; vals += [0.1 * Ti.data]  # A_ss (part)
     g = np.arange(r0, r0 + n)
-    rows += [2 * g + 1]; cols += [2 * g + 1]; vals += [d]  # A_ss accumulation
-    rows += [2 * g]; cols += [2 * g + 1]; vals += [coupling * d]  # A_ps
+    blocks = [  # (rows, cols, values) of the 2 x 2 blocks
+        (2 * (Ti.row + r0), 2 * Ti.col, Ti.data),  # A_pp
+        (2 * (Ti.row + r0) + 1, 2 * Ti.col, -coupling * Ti.data),  # A_sp
+        (2 * (Ti.row + r0) + 1, 2 * Ti.col + 1, 0.1 * Ti.data),  # A_ss (part)
+        (2 * g + 1, 2 * g + 1, d),  # A_ss accumulation
+        (2 * g, 2 * g + 1, coupling * d),  # A_ps
+    ]
+    rows, cols, vals = (list(c) for c in zip(*blocks))
     rows = np.concatenate(rows) - 2 * r0
     M = sp.csr_matrix((np.concatenate(vals), (rows, np.concatenate(cols))), shape=(2 * n, 2 * N))
     return mat_from_local_csr(M, 2 * N, comm)

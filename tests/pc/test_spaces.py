@@ -19,8 +19,8 @@ from meshless_plugin.pc import (
     subdomain_levelset_vectors,
     subdomain_vectors,
 )
-from meshless_plugin.problems.benchmarks import create_islands_problem
 from meshless_plugin.pc.transfer import gather_dense, local_csr
+from meshless_plugin.problems.benchmarks import create_islands_problem
 
 comm = MPI.COMM_WORLD
 
@@ -66,8 +66,9 @@ def test_rank_deficient_space_is_reported(islands):
     Zc = subdomain_vectors(parts, comm)  # the constant vector = sum of the columns of Z1
     Zall = mixed_vectors([Z1, Zc])
     assert Zall.getSize()[1] == Z1.getSize()[1]
-    from meshless_plugin._parallel import mat_from_local_csr
     import scipy.sparse as sp
+
+    from meshless_plugin._parallel import mat_from_local_csr
 
     bad = mat_from_local_csr(sp.hstack([local_csr(Z1), local_csr(Zc)], format="csr"), 18, comm)
     assert independent_columns(bad).size == 17

@@ -35,8 +35,8 @@ References
 from __future__ import annotations
 
 import os
-from typing import Any
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt

@@ -13,9 +13,9 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
-from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -82,7 +82,9 @@ class Problem:
         return f"Problem({self.name!r}, shape={self.shape}, N={n}, nnz={int(self.A.getInfo()['nz_used'])})"
 
 
-def cell_centres(shape: Sequence[int], lengths: Sequence[float], rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+def cell_centres(
+    shape: Sequence[int], lengths: Sequence[float], rows: npt.NDArray[np.int64]
+) -> npt.NDArray[np.float64]:
     """Centres of cells ``rows`` of a Cartesian grid on ``[0, lengths]`` numbered with ``x`` slowest.
 
     Examples
