@@ -20,12 +20,12 @@
 # +
 from pathlib import Path
 
+import dolfinx
+import dolfinx.fem.petsc
 import numpy as np
 import ufl
 from mpi4py import MPI
 
-import dolfinx
-import dolfinx.fem.petsc
 from meshless_plugin.cloud import create_cloud_from_mesh
 from meshless_plugin.operators import LinearProblem
 from meshless_plugin.problems import expression_solution

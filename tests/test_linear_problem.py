@@ -6,7 +6,12 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from meshless_plugin.cloud import create_box_cloud
-from meshless_plugin.operators import LinearProblem, assemble_isotropic, assemble_mmpfa, create_vector
+from meshless_plugin.operators import (
+    LinearProblem,
+    assemble_isotropic,
+    assemble_mmpfa,
+    create_vector,
+)
 from meshless_plugin.problems import parse_scene, run_scene
 from meshless_plugin.problems.build import build_cloud, exact_solution_of
 

@@ -26,9 +26,8 @@ from petsc4py import PETSc
 from meshless_plugin.io import write_csv
 from meshless_plugin.operators import assemble_isotropic, assemble_mmpfa, create_vector
 from meshless_plugin.problems import load_scene, parse_scene
-from meshless_plugin.problems.permeability import permeability_at_particles
 from meshless_plugin.problems.build import build_cloud
-
+from meshless_plugin.problems.permeability import permeability_at_particles
 
 DIRICHLET_DIAGONAL: float | str = "auto"
 

@@ -5,7 +5,8 @@ f = 0.5005, unit pressure drop in J, no flow elsewhere, every meshless scheme is
 default cell layout (``boundary_layer = "faces"``) and with mirrored ghost cells (``"mirror"``), and
 compared with TPFA on the same cells: ``max_rel`` (the maximum of the pointwise relative difference,
 the thesis' "maximum relative error"), ``l2_rel_4_81`` (Eq. (4.81)), ``max_diff_rel`` and ``l2_rel``
-(``||u - u_TPFA|| / ||u_TPFA||``; see :func:`meshless_plugin.problems.errors.difference_record`). Writes ``spe10_fig413.json`` and
+(``||u - u_TPFA|| / ||u_TPFA||``; see :func:`meshless_plugin.problems.errors.difference_record`).
+Writes ``spe10_fig413.json`` and
 ``.csv`` and prints a markdown table.
 
 Usage (from the repository root)::

@@ -60,12 +60,16 @@ def sign_pattern(A, bc_rows=None) -> tuple[float, float]:
 def matrix_of(scene_dict, method):
     """The assembled matrix of a method (None for FEM) and its BC row mask."""
     from meshless_plugin.operators import assemble_isotropic, assemble_mmpfa
-    from meshless_plugin.problems.permeability import permeability_at_particles
     from meshless_plugin.problems.build import build_cloud
+    from meshless_plugin.problems.permeability import permeability_at_particles
 
     sc = parse_scene(scene_dict)
     if method in ("tpfa", "mpfa-o"):
-        from meshless_plugin.problems.reference_runner import _bc, _permeability, reference_grid_shape
+        from meshless_plugin.problems.reference_runner import (
+            _bc,
+            _permeability,
+            reference_grid_shape,
+        )
         from meshless_plugin.reference.grids import create_cartesian_grid
 
         grid = create_cartesian_grid(sc.domain["box"], reference_grid_shape(sc))

@@ -57,7 +57,8 @@ def table(rows: list[dict]) -> str:
     lines = ["| case | method | unknowns | l2_rel (4.81) | thesis, new scheme | reached |",
              "|---|---|---:|---:|---:|---|"]
     for r in rows:
-        reached = ("**yes**" if r["l2_rel_4_81"] <= r["thesis_new_scheme"] else "**no**") if r["method"] == "mmpfa" else ""
+        met = r["l2_rel_4_81"] <= r["thesis_new_scheme"]
+        reached = ("**yes**" if met else "**no**") if r["method"] == "mmpfa" else ""
         lines.append(f"| {r['case']} (Fig. {r['fig']}) | {r['method']} | {r['n_dofs']} | {r['l2_rel_4_81']:.3e} | "
                      f"{r['thesis_new_scheme']:.3e} | {reached} |")
     return "\n".join(lines)

@@ -44,7 +44,8 @@ def apply_override(scene: dict[str, Any], assignment: str) -> None:
         else:
             raise TypeError
     except (ValueError, IndexError, TypeError, AttributeError):
-        raise ValueError(f"--set {key}: no such place in the scene (lists take an index, e.g. bodies.0.velocity)") from None
+        raise ValueError(f"--set {key}: no such place in the scene "
+                         "(lists take an index, e.g. bodies.0.velocity)") from None
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -58,7 +58,7 @@ def plot_error_vs_time(path: str, records: Sequence[dict], title: str = "",
         t = [r["times"]["total"] for r in recs]
         e = [r["error"][error_key] for r in recs]
         ax.loglog(t, e, "o-", label=method)
-    ax.set_xlabel("run time [s] (assemble + setup + solve)")
+    ax.set_xlabel("total run time [s] (cloud or grid + coefficient + assemble + rhs + setup + solve)")
     ax.set_ylabel(f"relative error ({error_key})")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)

@@ -3,7 +3,13 @@ the meshless analogue of ``dolfinx.fem.petsc.LinearProblem``."""
 
 from .assembly import create_aij, create_vector
 from .isotropic import ISOTROPIC_SCHEMES, IsotropicOperator, assemble_isotropic, check_mobility
-from .mmpfa import TENSOR_SCHEMES, TensorOperator, as_tensor_field, assemble_mmpfa, check_tensor_field
+from .mmpfa import (
+    TENSOR_SCHEMES,
+    TensorOperator,
+    as_tensor_field,
+    assemble_mmpfa,
+    check_tensor_field,
+)
 from .problem import DEFAULT_PETSC_OPTIONS, LinearProblem, SolverInfo, solve_linear_system
 
 __all__ = [

@@ -33,9 +33,9 @@ import numpy as np
 
 from ..io import write_csv, write_json_atomic
 from ..io.plots import plot_convergence, plot_error_vs_time, plot_particle_field
-from .permeability import is_cellwise
 from .build import exact_solution_of
 from .errors import difference_record
+from .permeability import is_cellwise
 from .runner import run_scene
 from .scene import SceneError, load_scene, parse_scene, scene_dir
 
@@ -111,11 +111,15 @@ def _threshold_costs(recs: list[dict], key: str = "l2_rel") -> dict[str, float |
 def cell_difference(u: np.ndarray, ref: np.ndarray) -> dict[str, Any]:
     """Cell values ``u`` against a reference on the same (equal-volume) cells, where both are finite:
     :func:`.errors.difference_record` (``l2_rel``, ``l2_rel_4_81``, ``max_rel`` -- the "maximum
-    relative error" of Fig. 4.13 --, ``max_diff_rel``, ``l2``, ``max_abs``)."""
+    relative error" of Fig. 4.13 --, ``max_diff_rel``, ``l2``, ``max_abs``).
+
+    As in Fig. 4.13, the pointwise relative measures are taken wherever the reference is not zero
+    (``zero_tol = 0``: the SPE10 pressures lie strictly inside the Dirichlet values 0 and 1 at the cell
+    centres, the smallest being about h/2 next to the u = 0 side)."""
     from mpi4py import MPI
 
     ok = np.isfinite(u) & np.isfinite(ref)
-    return difference_record(MPI.COMM_SELF, u, ref, np.ones(len(u)), ok)
+    return difference_record(MPI.COMM_SELF, u, ref, np.ones(len(u)), ok, zero_tol=0.0)
 
 
 def _gather_cells(comm, ids, vals, n_cells):
@@ -221,8 +225,9 @@ def _write_report(outdir: Path, records: list[dict], nranks: int) -> None:
 
     for name, recs in by_scene.items():
         ok = [r for r in recs if "failed" not in r and "error" in r]
-        plot_error_vs_time(str(outdir / f"{name}_error_vs_time.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
-        plot_convergence(str(outdir / f"{name}_convergence.png"), [r for r in ok if r["error"]["l2_rel"] > 0], title=name)
+        positive = [r for r in ok if r["error"]["l2_rel"] > 0]
+        plot_error_vs_time(str(outdir / f"{name}_error_vs_time.png"), positive, title=name)
+        plot_convergence(str(outdir / f"{name}_convergence.png"), positive, title=name)
         lines += [f"## {name}", "", "| method | unknowns | l2_rel | (4.81) | max_abs | max_rel (vs TPFA) "
                   "| max diff / max ref (vs TPFA) | iterations | assemble | setup | solve | total |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|"]

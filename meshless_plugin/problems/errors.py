@@ -34,8 +34,10 @@ from mpi4py import MPI
 __all__ = ["ZERO_TOL", "weighted_norm", "rms", "relative_l2", "pointwise_relative_l2", "max_abs",
            "max_relative", "error_record", "difference_record", "l2_error", "lumped_mass", "continuous_l2_error"]
 
-#: (4.81) is reported only where ``min |u| > ZERO_TOL * max |u|`` over the error points
-ZERO_TOL = 1e-8
+#: (4.81) is reported only where ``min |u| > ZERO_TOL * max |u|`` over the error points: "well away from
+#: zero" (every shipped scene with an exact solution that the thesis measures with (4.81) has
+#: ``min |u| / max |u| >= 0.2`` at its particles; the L-shape, whose ``u`` vanishes on two sides, has not)
+ZERO_TOL = 1e-2
 
 
 def _masked(mask: npt.ArrayLike | None, *arrays: npt.ArrayLike) -> list[np.ndarray]:
