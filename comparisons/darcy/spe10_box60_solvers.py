@@ -13,55 +13,68 @@ Usage (from the repository root; ~15 min for the 60^3 box on one core)::
 
 Arguments: scene file, optional ``[method] diagonal_part``, optional comma-separated candidate indices.
 """
-import sys, time, copy, tomllib
-import numpy as np
+import sys
+import time
+import tomllib
+
 from mpi4py import MPI
 from petsc4py import PETSc
-from meshless_plugin.problems import parse_scene
-from meshless_plugin.problems.runner import build_cloud, _field
-from meshless_plugin.problems.permeability import permeability_at_particles
-from meshless_plugin.operators import assemble_mmpfa, create_vector
-from meshless_plugin._parallel import pushed_options
 
-raw = tomllib.loads(open(sys.argv[1]).read())
+from meshless_plugin._parallel import pushed_options
+from meshless_plugin.problems import parse_scene
+from meshless_plugin.problems.permeability import permeability_at_particles
+from meshless_plugin.problems.runner import build_cloud, exact_solution_of, meshless_problem
+
+with open(sys.argv[1], "rb") as fh:
+    raw = tomllib.load(fh)
 if len(sys.argv) > 2:
     raw["method"]["diagonal_part"] = sys.argv[2]
 comm = MPI.COMM_WORLD
 sc = parse_scene(raw)
 t0 = time.perf_counter()
 cloud = build_cloud(sc, comm)
-K = permeability_at_particles(sc, cloud)
-n = cloud.n_owned
-d = cloud.boundary_mask(sc.boundary["dirichlet"])[:n]
-nm = cloud.boundary_mask(sc.boundary["neumann"])[:n] & ~d
-op = assemble_mmpfa(cloud, K, dirichlet=d, neumann=nm, diagonal_part=sc.method["diagonal_part"], dirichlet_diagonal="auto")
-rhs = np.zeros(n)
-dr = op.row_kind == 1
-rhs[dr] = _field(sc, "g", sc.boundary["dirichlet_value"], cloud)[:n][dr] * op.dirichlet_scale
-b = create_vector(comm, rhs, cloud.n_global)
-print(f"assembled {cloud.n_global} in {time.perf_counter()-t0:.1f}s, fallback {op.n_fallback}", flush=True)
+if cloud.origin.get("boundary_layer") == "mirror":
+    sys.exit("spe10_box60_solvers: mirrored ghost cells are eliminated by the runner, not here; "
+             "run this scene with `python -m meshless_plugin run`")
+# the scene's system as the runner assembles it (Dirichlet rows scaled, Neumann rows, source)
+problem = meshless_problem(sc, cloud, exact_solution_of(sc), mobility=permeability_at_particles(sc, cloud))
+A, b = problem.assemble()
+op = problem.operator
+PETSc.Sys.Print(f"assembled {cloud.n_global} in {time.perf_counter() - t0:.1f}s, fallback {op.n_fallback}")
 base = {"ksp_rtol": 1e-10, "ksp_atol": 1e-50, "ksp_max_it": 600}
+BOOMERAMG = {"pc_type": "hypre", "pc_hypre_type": "boomeramg"}
+TUNED = {"pc_hypre_boomeramg_strong_threshold": 0.5, "pc_hypre_boomeramg_coarsen_type": "HMIS",
+         "pc_hypre_boomeramg_interp_type": "ext+i"}
 cands = {
- "gmres200+boomeramg(default)": {"ksp_type": "gmres", "ksp_gmres_restart": 200, "pc_type": "hypre", "pc_hypre_type": "boomeramg"},
- "fgmres+boomeramg(strong0.5,HMIS,ext+i,l1GS)": {"ksp_type": "fgmres", "ksp_gmres_restart": 100, "pc_type": "hypre", "pc_hypre_type": "boomeramg",
-      "pc_hypre_boomeramg_strong_threshold": 0.5, "pc_hypre_boomeramg_coarsen_type": "HMIS", "pc_hypre_boomeramg_interp_type": "ext+i",
-      "pc_hypre_boomeramg_relax_type_all": "l1scaled-SOR/Jacobi"},
- "bcgs+boomeramg(strong0.5,HMIS,ext+i)": {"ksp_type": "bcgs", "pc_type": "hypre", "pc_hypre_type": "boomeramg",
-      "pc_hypre_boomeramg_strong_threshold": 0.5, "pc_hypre_boomeramg_coarsen_type": "HMIS", "pc_hypre_boomeramg_interp_type": "ext+i"},
- "gmres100+ilu0": {"ksp_type": "gmres", "ksp_gmres_restart": 100, "pc_type": "bjacobi" if comm.size > 1 else "ilu"},
+    "gmres200+boomeramg(default)": {"ksp_type": "gmres", "ksp_gmres_restart": 200, **BOOMERAMG},
+    "fgmres+boomeramg(strong0.5,HMIS,ext+i,l1GS)": {"ksp_type": "fgmres", "ksp_gmres_restart": 100, **BOOMERAMG,
+                                                    **TUNED, "pc_hypre_boomeramg_relax_type_all": "l1scaled-SOR/Jacobi"},
+    "bcgs+boomeramg(strong0.5,HMIS,ext+i)": {"ksp_type": "bcgs", **BOOMERAMG, **TUNED},
+    "gmres100+ilu0": {"ksp_type": "gmres", "ksp_gmres_restart": 100,
+                      "pc_type": "bjacobi" if comm.size > 1 else "ilu"},
 }
 only = sys.argv[3].split(",") if len(sys.argv) > 3 else None
 for i, (name, opts) in enumerate(cands.items()):
     if only and str(i) not in only:
         continue
-    x = op.A.createVecRight()
+    x = A.createVecRight()
     ksp = PETSc.KSP().create(comm)
     pre = f"s{i}_"
     with pushed_options(pre, {**base, **opts}):
-        ksp.setOptionsPrefix(pre); ksp.setOperators(op.A); ksp.setFromOptions()
-        t1 = time.perf_counter(); ksp.setUp(); t2 = time.perf_counter(); ksp.solve(b, x); t3 = time.perf_counter()
-    r = op.A.createVecLeft(); op.A.mult(x, r); r.axpy(-1, b)
-    print(f"{name}: reason {ksp.getConvergedReason()} its {ksp.getIterationNumber()} true rel res {r.norm()/b.norm():.2e} setup {t2-t1:.1f}s solve {t3-t2:.1f}s", flush=True)
-    xs = x.getArray()
-    print("   min/max", xs.min(), xs.max(), flush=True)
-    for o in (ksp, x, r): o.destroy()
+        ksp.setOptionsPrefix(pre)
+        ksp.setOperators(A)
+        ksp.setFromOptions()
+        t1 = time.perf_counter()
+        ksp.setUp()
+        t2 = time.perf_counter()
+        ksp.solve(b, x)
+        t3 = time.perf_counter()
+    r = A.createVecLeft()
+    A.mult(x, r)
+    r.axpy(-1, b)
+    PETSc.Sys.Print(f"{name}: reason {ksp.getConvergedReason()} its {ksp.getIterationNumber()} "
+                    f"true rel res {r.norm() / b.norm():.2e} setup {t2 - t1:.1f}s solve {t3 - t2:.1f}s")
+    PETSc.Sys.Print(f"   min/max {x.min()[1]} {x.max()[1]}")
+    for o in (ksp, x, r):
+        o.destroy()
+problem.destroy()
