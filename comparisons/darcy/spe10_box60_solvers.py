@@ -47,8 +47,10 @@ TUNED = {"pc_hypre_boomeramg_strong_threshold": 0.5, "pc_hypre_boomeramg_coarsen
          "pc_hypre_boomeramg_interp_type": "ext+i"}
 cands = {
     "gmres200+boomeramg(default)": {"ksp_type": "gmres", "ksp_gmres_restart": 200, **BOOMERAMG},
-    "fgmres+boomeramg(strong0.5,HMIS,ext+i,l1GS)": {"ksp_type": "fgmres", "ksp_gmres_restart": 100, **BOOMERAMG,
-                                                    **TUNED, "pc_hypre_boomeramg_relax_type_all": "l1scaled-SOR/Jacobi"},
+    "fgmres+boomeramg(strong0.5,HMIS,ext+i,l1GS)": {
+        "ksp_type": "fgmres", "ksp_gmres_restart": 100, **BOOMERAMG, **TUNED,
+        "pc_hypre_boomeramg_relax_type_all": "l1scaled-SOR/Jacobi",
+    },
     "bcgs+boomeramg(strong0.5,HMIS,ext+i)": {"ksp_type": "bcgs", **BOOMERAMG, **TUNED},
     "gmres100+ilu0": {"ksp_type": "gmres", "ksp_gmres_restart": 100,
                       "pc_type": "bjacobi" if comm.size > 1 else "ilu"},
