@@ -30,12 +30,12 @@ from dolfinx import fem, mesh
 from dolfinx.fem.petsc import LinearProblem
 from mpi4py import MPI
 
-from meshless_plugin.io.spe10 import load_spe10_layer
+from meshless_plugin.io.spe10 import SPE10_CELL_SIZE_M, SPE10_SHAPE, load_spe10_layer
 from meshless_plugin.pc import coordinates_from_function_space, set_coordinates
 
 comm = MPI.COMM_WORLD
 out = Path("out_spe10_pc")
-nx, ny, dx, dy = 60, 220, 6.096, 3.048
+(nx, ny, _), (dx, dy, _) = SPE10_SHAPE, SPE10_CELL_SIZE_M
 kx = load_spe10_layer(85)[:, :, 0] / 1000.0  # kx in mD -> Darcy; layer 85 is shipped with the package
 msh = mesh.create_rectangle(comm, [[0.0, 0.0], [nx * dx, ny * dy]], [nx, ny], mesh.CellType.quadrilateral)
 # -

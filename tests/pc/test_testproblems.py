@@ -5,6 +5,7 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from meshless_plugin.io.spe10 import MILLIDARCY
 from meshless_plugin.problems.benchmarks import (
     create_fractured_problem,
     create_islands_problem,
@@ -65,7 +66,7 @@ def test_fractured_appends_fracture_cells():
 def test_spe10_layer85():
     with create_spe10_problem(85) as pr:
         assert pr.A.getSize() == (13200, 13200)
-        kmin = MPI.COMM_WORLD.allreduce(pr.K.min(), op=MPI.MIN) / 9.869233e-16
+        kmin = MPI.COMM_WORLD.allreduce(pr.K.min(), op=MPI.MIN) / MILLIDARCY
         assert kmin == pytest.approx(2.27e-3, rel=0.01)
 
 
