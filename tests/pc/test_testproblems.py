@@ -1,11 +1,13 @@
 """Test problems of section 5.4: sizes, symmetry, independence of the number of ranks."""
 
+import os
+
 import numpy as np
 import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshless_plugin.io.spe10 import MILLIDARCY
+from meshless_plugin.io.spe10 import MILLIDARCY, load_spe10_layer
 from meshless_plugin.problems.benchmarks import (
     create_fractured_problem,
     create_islands_problem,
@@ -68,6 +70,33 @@ def test_spe10_layer85():
         assert pr.A.getSize() == (13200, 13200)
         kmin = MPI.COMM_WORLD.allreduce(pr.K.min(), op=MPI.MIN) / MILLIDARCY
         assert kmin == pytest.approx(2.27e-3, rel=0.01)
+
+
+_FULL = os.environ.get("MESHLESS_SPE10_PATH")
+needs_full = pytest.mark.skipif(
+    not (_FULL and os.path.isfile(os.path.join(_FULL, "layers", "layer_84.csv.gz"))),
+    reason="the full SPE10 field is not available: set MESHLESS_SPE10_PATH to a directory with layers/layer_KK.csv.gz",
+)
+
+
+@needs_full
+def test_spe10_two_layers_from_full_field():
+    """Layers 84-85 (3D, 60 x 220 x 2) from MESHLESS_SPE10_PATH; layer 85's K is the shipped layer's."""
+    with create_spe10_problem([84, 85]) as pr:
+        assert pr.A.getSize() == (26400, 26400) and pr.shape == (60, 220, 2)
+        assert pr.A.isSymmetric(1e-10)
+        r0, r1 = pr.A.getOwnershipRange()
+        k85 = load_spe10_layer(85, path=_FULL)[:, :, 0]
+        expected = np.stack([np.zeros_like(k85), k85], axis=2).ravel()[r0:r1] * MILLIDARCY
+        top = np.arange(r0, r1) % 2 == 1  # x-slowest numbering: layer index fastest
+        assert np.array_equal(pr.K[top], expected[top])
+
+
+def test_spe10_missing_layers_refused(monkeypatch):
+    """Without the full field, a layer that is not shipped is refused, naming the variable to set."""
+    monkeypatch.delenv("MESHLESS_SPE10_PATH", raising=False)
+    with pytest.raises(FileNotFoundError, match="MESHLESS_SPE10_PATH"):
+        create_spe10_problem([84, 85])
 
 
 def test_impes_sequence_bounds():
