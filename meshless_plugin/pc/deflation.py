@@ -27,7 +27,7 @@ import scipy.linalg as sla
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from .._parallel import raise_collectively
+from .._parallel import gather_dense, local_csr, raise_collectively
 from .base import PCBase
 from .coarse import check_coarse_solver, create_coarse_solver
 from .partition import PARTITION_WEIGHTS, partition_graph
@@ -42,10 +42,8 @@ from .spaces import (
 )
 from .transfer import (
     build_prolongation,
-    gather_dense,
     kmeans_coarse_points,
     lattice_coarse_points,
-    local_csr,
     partition_points,
     subdomain_coarse_points,
 )

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from petsc4py import PETSc
 
-from .._parallel import raise_collectively
+from .._parallel import raise_collectively, transpose
 from .base import PCBase
 from .coarse import (
     check_coarse_solver,
@@ -40,7 +40,6 @@ from .transfer import (
     build_restriction,
     coarse_spacing,
     transfer_pair,
-    transpose,
 )
 
 logger = logging.getLogger(__name__)

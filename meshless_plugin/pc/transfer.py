@@ -48,16 +48,13 @@ __all__ = [
     "coarse_spacing",
     "dense_inverse",
     "fine_gradient",
-    "gather_dense",
     "kmeans_coarse_points",
     "lattice_coarse_points",
-    "local_csr",
     "meshless_weights",
     "normalised_transfer",
     "partition_points",
     "subdomain_coarse_points",
     "transfer_pair",
-    "transpose",
 ]
 
 TRANSFER_OPTIONS = ("I", "II", "III", "IV", "V", "VI", "VII")

@@ -42,13 +42,13 @@ def test_admms_fine_level_operator():
     import numpy as np
     from petsc4py import PETSc
 
+    from meshless_plugin._parallel import gather_dense
     from meshless_plugin.pc import (
         ADMMSPC,
         build_prolongation,
         lattice_coarse_points,
         physics_vectors,
     )
-    from meshless_plugin.pc.transfer import gather_dense
     from meshless_plugin.problems.benchmarks import create_islands_problem
 
     comm = MPI.COMM_WORLD

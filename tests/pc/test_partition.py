@@ -9,8 +9,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 from scipy.sparse.csgraph import connected_components
 
+from meshless_plugin._parallel import local_csr
 from meshless_plugin.pc import build_deflation_space, partition_graph, set_appctx
-from meshless_plugin.pc.transfer import local_csr
 from meshless_plugin.problems.benchmarks import create_islands_problem
 from meshless_plugin.reference.tpfa import assemble_cartesian_tpfa
 

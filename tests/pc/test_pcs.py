@@ -6,7 +6,7 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshless_plugin._parallel import mat_from_local_csr
+from meshless_plugin._parallel import local_csr, mat_from_local_csr
 from meshless_plugin.pc import (
     ADMMSPC,
     CPRPC,
@@ -16,7 +16,6 @@ from meshless_plugin.pc import (
     set_appctx,
     set_coordinates,
 )
-from meshless_plugin.pc.transfer import local_csr
 from meshless_plugin.problems.benchmarks import create_islands_problem
 
 comm = MPI.COMM_WORLD

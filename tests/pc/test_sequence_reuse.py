@@ -5,9 +5,8 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshless_plugin._parallel import mat_from_local_csr
+from meshless_plugin._parallel import local_csr, mat_from_local_csr
 from meshless_plugin.pc import DeflationPC, physics_vectors
-from meshless_plugin.pc.transfer import local_csr
 from meshless_plugin.problems.benchmarks import create_islands_problem, impes_mobility_sequence
 
 comm = MPI.COMM_WORLD

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
+from meshless_plugin._parallel import gather_dense, local_csr
 from meshless_plugin.pc import (
     build_prolongation,
     check_full_rank,
@@ -19,7 +20,6 @@ from meshless_plugin.pc import (
     subdomain_levelset_vectors,
     subdomain_vectors,
 )
-from meshless_plugin.pc.transfer import gather_dense, local_csr
 from meshless_plugin.problems.benchmarks import create_islands_problem
 
 comm = MPI.COMM_WORLD
