@@ -60,13 +60,10 @@ def _check_help(parser):
     for name, text in _help_texts(parser).items():
         assert not RST.search(text), f"RST markup in the help of {name}:\n{text}"
     for action in parser._actions:
+        assert action.help, f"{parser.prog}: argument {action.dest} has no help"
         if action.__class__.__name__ == "_SubParsersAction":
-            for name, sub in action.choices.items():
-                for a in sub._actions:
-                    assert a.help, f"{name}: argument {a.dest} has no help"
+            for sub in action.choices.values():
                 _check_help(sub)
-        else:
-            assert action.help, f"{parser.prog}: argument {action.dest} has no help"
 
 
 def test_help_reads_cleanly():

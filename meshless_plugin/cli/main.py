@@ -98,7 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Meshless (SPH) Darcy discretisations next to TPFA, MPFA-O and FEM: run a scene, "
                     "compare the methods, list the shipped scenes.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {meshless_plugin.__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                help="what to do (python -m meshless_plugin COMMAND --help for its options)")
     p_run = sub.add_parser("run", help="solve one scene and write its result record",
                            description="Solve one Darcy scene (or run an impact scene, task = 'impact') "
                                        "and print a one-line summary.", epilog=EPILOG)

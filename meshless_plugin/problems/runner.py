@@ -29,7 +29,7 @@ import numpy.typing as npt
 from mpi4py import MPI
 
 from ..cloud import PointCloud
-from ..operators import DEFAULT_PETSC_OPTIONS, LinearProblem, create_vector, solve_linear_system
+from ..operators import LinearProblem, create_vector, solve_linear_system
 from .build import SceneResult, boundary_functions, build_cloud, exact_solution_of, gmsh_mesh
 from .errors import error_record, l2_error, max_abs, relative_l2, rms
 from .exact import ExactSolution
@@ -38,11 +38,7 @@ from .reference_runner import run_reference_scene
 from .scene import MESHLESS_ISOTROPIC, REFERENCE, Scene, SceneError
 
 __all__ = ["run_scene", "SceneResult", "build_cloud", "gmsh_mesh", "exact_solution_of", "coefficient",
-           "meshless_problem", "scene_errors", "finish_record", "l2_error", "DEFAULT_SOLVER"]
-
-#: solver used when a scene gives none (the problem API's default): GMRES + BoomerAMG, tight tolerance
-DEFAULT_SOLVER = DEFAULT_PETSC_OPTIONS
-
+           "meshless_problem", "scene_errors", "finish_record", "l2_error"]
 
 def coefficient(problem: LinearProblem, scene: Scene) -> Any:
     """The permeability at every local particle, as the problem's scheme takes it (a tensor that is a
@@ -82,7 +78,7 @@ def meshless_problem(scene: Scene, cloud: PointCloud, exact: ExactSolution | Non
     return LinearProblem(cloud, mobility, scheme=m["scheme"], kernel=m["kernel"], gradient=m["gradient"],
                          dirichlet=dirichlet, dirichlet_values=gD if gD is not None else 0.0,
                          neumann=neumann, neumann_values=gN, source=q if q is not None else 0.0,
-                         petsc_options=dict(scene.solver) if scene.solver else dict(DEFAULT_SOLVER),
+                         petsc_options=dict(scene.solver) if scene.solver else None,  # None: DEFAULT_PETSC_OPTIONS
                          petsc_options_prefix=prefix, dirichlet_diagonal="auto", **opts)
 
 
