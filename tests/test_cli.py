@@ -193,3 +193,13 @@ def test_gmsh_scene_runs_every_method(scheme, bound):
     rec = run_scene(parse_scene(raw, sc.path)).record
     assert rec["solver"]["converged"]
     assert 0 < rec["error"]["l2_rel"] < bound
+
+
+def test_compare_charges_the_cheapest_run_that_reaches_a_target():
+    from meshless_plugin.problems.compare import _threshold_costs
+
+    recs = [{"error": {"l2_rel": e}, "times": {"total": t}} for e, t in ((1e-1, 1.0), (1e-3, 10.0), (1e-5, 5.0))]
+    c = _threshold_costs(recs)
+    assert c["1e-02"] == pytest.approx(10 ** 0.5)  # interpolated between the first two runs
+    assert c["1e-04"] == 5.0  # the finest run is also the cheapest that reaches 1e-4
+    assert _threshold_costs(recs[:1])["1e-02"] is None

@@ -93,18 +93,18 @@ def _levels(scene, levels: int, quick: bool) -> list:
 
 
 def _threshold_costs(recs: list[dict], key: str = "l2_rel") -> dict[str, float | None]:
+    """Cost to reach each tolerance: the cheapest of the runs that reach it and of the log-log
+    interpolations between consecutive runs (by error) that bracket it; ``None`` if none reaches it."""
     out: dict[str, float | None] = {}
-    pts = sorted(((r["error"][key], r["times"]["total"]) for r in recs if r.get("error")), key=lambda p: -p[0])
+    pts = sorted(((r["error"][key], r["times"]["total"]) for r in recs
+                  if r.get("error") and r["error"].get(key) is not None), key=lambda p: -p[0])
     for tol in (1e-2, 1e-3, 1e-4):
-        cost = None
+        costs = [t for e, t in pts if e <= tol]
         for (e0, t0), (e1, t1) in zip(pts, pts[1:]):
-            if e0 >= tol >= e1 and e0 > 0 and e1 > 0 and e0 != e1:
+            if e0 >= tol >= e1 and e0 > 0 and e1 > 0 and e0 != e1 and t0 > 0 and t1 > 0:
                 s = (math.log(tol) - math.log(e0)) / (math.log(e1) - math.log(e0))
-                cost = math.exp(math.log(t0) + s * (math.log(t1) - math.log(t0)))
-                break
-        if cost is None and pts and pts[0][0] <= tol:
-            cost = pts[0][1]
-        out[f"{tol:.0e}"] = cost
+                costs.append(math.exp(math.log(t0) + s * (math.log(t1) - math.log(t0))))
+        out[f"{tol:.0e}"] = min(costs) if costs else None
     return out
 
 
@@ -188,6 +188,7 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
                 rec["error"] = {**cell_difference(glob, ref), "reference": "tpfa"}
         rec["label"] = method
         rec["level"] = lev
+        rec["dim"] = sc.dim
         rec["scene_file"] = scene.path
         records.append(rec)
         if res.cloud is not None and res.solution is not None and res.cloud.dim == 2:
@@ -249,7 +250,7 @@ def _write_report(outdir: Path, records: list[dict], nranks: int) -> None:
             c = _threshold_costs(mr)
             order = float("nan")
             if len(mr) >= 2 and all(r["error"]["l2_rel"] > 0 for r in mr):
-                dim = 3 if "3" in str(mr[0]["method"].get("grid", "")) else 2
+                dim = int(mr[0]["dim"])
                 h = np.array([r["n_dofs"] for r in mr], float) ** (-1.0 / dim)
                 e = np.array([r["error"]["l2_rel"] for r in mr])
                 order = float(np.polyfit(np.log(h), np.log(e), 1)[0])

@@ -184,7 +184,11 @@ def l2_error(cloud: Any, e: npt.ArrayLike, mask: npt.ArrayLike | None = None) ->
 
 
 def lumped_mass(V: Any) -> npt.NDArray[np.float64]:
-    """``int phi_i dx`` of every owned dof of a scalar dolfinx space: the FEM control volumes."""
+    """``int phi_i dx`` of every owned dof of a scalar dolfinx space: the FEM control volumes.
+
+    The row sums of the mass matrix, a quadrature exact on the space: positive for P1, Q1 and Q2; zero
+    at the vertices of P2 triangles (whose vertex basis functions integrate to zero), so there the
+    edge-midpoint dofs carry the weight."""
     import dolfinx.fem as fem
     import dolfinx.fem.petsc  # noqa: F401
     import ufl
