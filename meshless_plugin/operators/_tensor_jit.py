@@ -11,6 +11,15 @@ from ._isotropic_jit import GAMMA_STAR_RTOL, ROW_DIRICHLET, ROW_NEUMANN, _defini
 SCHEME_I, SCHEME_II, SCHEME_III, SCHEME_DIV = 0, 1, 2, 3
 MEAN_ARITHMETIC, MEAN_HARMONIC = 0, 1
 SHAPE_NEGATIVE_LIMIT = 1.0
+K_ITERATION_RTOL = 1e-15  # the fixed-point iteration of _moment_shape stops when K no longer moves
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _diagonal_mean(mean, a, b):
+    """One diagonal component of the Scheme III pair mobility, Eq. (4.70) (see :func:`_pair_tensor`)."""
+    if mean == MEAN_ARITHMETIC:
+        return a + b  # Eq. (4.70b)
+    return 4.0 * a * b / (a + b) if a + b > 0.0 else 0.0  # 2x Eq. (4.70a), see module notes
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -26,23 +35,20 @@ def _pair_tensor(scheme, mean, KI, KJ, out):
                 out[p, q] = KI[p, q] + KJ[p, q]
         return
     for p in range(d):
-        a, b = KI[p, p], KJ[p, p]
-        if mean == MEAN_ARITHMETIC:
-            out[p, p] = a + b  # Eq. (4.70b)
-        else:
-            out[p, p] = 4.0 * a * b / (a + b) if a + b > 0.0 else 0.0  # 2x Eq. (4.70a), see module notes
+        out[p, p] = _diagonal_mean(mean, KI[p, p], KJ[p, p])
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _solve_small(A, b, out, rtol):
-    """Gaussian elimination with partial pivoting; False if a pivot is below rtol * max|A|."""
+def _solve_small(A, b, out, rtol, M, v):
+    """Gaussian elimination with partial pivoting in the workspaces ``M``, ``v`` (at least A's size);
+    False if a pivot is below rtol * max|A|."""
     n = A.shape[0]
-    M = A.copy()
-    v = b.copy()
     scale = 0.0
     for i in range(n):
+        v[i] = b[i]
         for j in range(n):
-            scale = max(scale, abs(M[i, j]))
+            M[i, j] = A[i, j]
+            scale = max(scale, abs(A[i, j]))
     if scale == 0.0:
         return False
     for c in range(n):
@@ -74,43 +80,87 @@ def _solve_small(A, b, out, rtol):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _shape_weight(dx_j, rr, Md, P):
-    """w = sum_c Md_c e_c^2 (e^T P_c e), e = dx / r."""
-    dim = dx_j.shape[0]
-    w = 0.0
-    for c in range(dim):
-        ep = 0.0
-        for p in range(dim):
-            for q in range(dim):
-                ep += dx_j[p] * P[c, p, q] * dx_j[q]
-        w += Md[c] * (dx_j[c] * dx_j[c] / rr) * (ep / rr)
-    return w
+def _sym_index(dim, pp, qq, dg):
+    """The ``dim (dim + 1) / 2`` index pairs ``p <= q`` (row-major) and the position of each ``(c, c)``."""
+    m = 0
+    for p in range(dim):
+        for q in range(p, dim):
+            pp[m] = p
+            qq[m] = q
+            if p == q:
+                dg[p] = m
+            m += 1
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _row_K(n, a, indices, V, dx, r, g, gs, Md, P, Kout):
-    """Geometric correction vector K: the weights ``V_J w_J (b_J - K . g*_J)`` with
-    ``w_J = sum_c 2 Md_c e_c^2 (e^T P_c e)`` have zero first moment (exact for linear fields)."""
+def _row_geometry(n, dx, r, g, pp, qq, dg, rr, bq, E2, ecc, DD):
+    """Per-neighbour quantities of one row that do not change while P and K are iterated:
+    ``rr = r^2``, ``bq = dx . g / r^2``, ``E2_m = f_m dx_p dx_q / r^2`` (``f_m`` = 2 off the diagonal),
+    ``ecc_c = dx_c^2 / r^2`` and the products ``DD_(m, k) = dx_pm dx_qm dx_pk dx_qk`` (m <= k)."""
     dim = dx.shape[1]
-    A = np.zeros((dim, dim))
-    rhs = np.zeros(dim)
+    ns = pp.shape[0]
     for j in range(n):
-        J = indices[a + j]
-        rr = r[j] * r[j]
+        rj = r[j] * r[j]
+        rr[j] = rj
         b = 0.0
         for c in range(dim):
             b += dx[j, c] * g[j, c]
-        b /= rr
-        w = 2.0 * _shape_weight(dx[j], rr, Md, P)
-        for p in range(dim):
-            rhs[p] += V[J] * w * b * dx[j, p]
-            for q in range(dim):
-                A[p, q] += V[J] * w * dx[j, p] * gs[j, q]
-    return _solve_small(A, rhs, Kout, 1e-10)
+        bq[j] = b / rj
+        for m in range(ns):
+            e = dx[j, pp[m]] * dx[j, qq[m]] / rj
+            E2[j, m] = e if pp[m] == qq[m] else 2.0 * e
+        for c in range(dim):
+            ecc[j, c] = dx[j, c] * dx[j, c] / rj
+        t = 0
+        for m in range(ns):
+            dm = dx[j, pp[m]] * dx[j, qq[m]]
+            for k in range(m, ns):
+                DD[j, t] = dm * (dx[j, pp[k]] * dx[j, qq[k]])
+                t += 1
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _moment_shape(n, a, indices, V, dx, r, g, gs, Md, P, Kv):
+def _shape_factors(n, E2, ecc, pp, qq, P, z):
+    """``z_(j, c) = e_c^2 (e^T P_c e)`` with ``e = dx / r`` (P symmetric): the shape weight of a
+    neighbour is ``sum_c Md_c z_(j, c)``."""
+    dim = P.shape[0]
+    ns = pp.shape[0]
+    for j in range(n):
+        for c in range(dim):
+            ep = 0.0
+            for m in range(ns):
+                ep += E2[j, m] * P[c, pp[m], qq[m]]
+            z[j, c] = ecc[j, c] * ep
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _row_K(n, a, indices, V, dx, gs, bq, z, Md, Kout, A, rhs, M, v):
+    """Geometric correction vector K: the weights ``V_J w_J (b_J - K . g*_J)`` with
+    ``w_J = sum_c 2 Md_c e_c^2 (e^T P_c e)`` (``z`` of :func:`_shape_factors`) have zero first moment
+    (exact for linear fields)."""
+    dim = dx.shape[1]
+    for p in range(dim):
+        rhs[p] = 0.0
+        for q in range(dim):
+            A[p, q] = 0.0
+    for j in range(n):
+        J = indices[a + j]
+        w = 0.0
+        for c in range(dim):
+            w += Md[c] * z[j, c]
+        vw = V[J] * (2.0 * w)
+        vwb = vw * bq[j]
+        for p in range(dim):
+            rhs[p] += vwb * dx[j, p]
+            vwd = vw * dx[j, p]
+            for q in range(dim):
+                A[p, q] += vwd * gs[j, q]
+    return _solve_small(A, rhs, Kout, 1e-10, M, v)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _moment_shape(n, a, indices, V, dx, gs, Md, P, Kv, Kp, pp, qq, dg, rr, bq, E2, ecc, DD, z, S, F, rhs,
+                  sol, A3, r3, M, v):
     """Shape tensors P_c (one per diagonal component) and the correction K of the consistent
     diagonal part.
 
@@ -118,54 +168,68 @@ def _moment_shape(n, a, indices, V, dx, r, g, gs, Md, P, Kv):
     ``S_c = sum_J V_J (b_J - K . g*_J) e_c^2 (e^T P_c e) dx dx^T`` are the unit matrices ``E_cc``, so
     the row is exact for quadratics with a constant diagonal tensor and keeps the first-order terms
     ``d_c k_cc d_c u`` of a variable one; K gives zero first moment. Fixed-point iteration on K (the
-    problem is linear in P for fixed K). False if a system is singular."""
+    problem is linear in P for fixed K). False if a system is singular.
+
+    The moment matrix of component c is ``F_(m, k) = f_k sum_J t_J DD_(m, k)`` with
+    ``t_J = V_J e_c^2 (b_J - K . g*_J) / r^2``; its symmetric part S is summed once per neighbour and
+    component (21 products in 3D) instead of the full 6 x 6 matrix. On return ``z`` holds the shape
+    factors of the final P."""
     dim = dx.shape[1]
-    ns = dim * (dim + 1) // 2
-    pp = np.zeros(ns, np.int64)
-    qq = np.zeros(ns, np.int64)
-    m = 0
-    for p in range(dim):
-        for q in range(p, dim):
-            pp[m] = p
-            qq[m] = q
-            m += 1
+    ns = pp.shape[0]
     for c in range(dim):
         for p in range(dim):
             for q in range(dim):
                 P[c, p, q] = 1.0 if p == q else 0.0
-    if not _row_K(n, a, indices, V, dx, r, g, gs, Md, P, Kv):
+    _shape_factors(n, E2, ecc, pp, qq, P, z)
+    if not _row_K(n, a, indices, V, dx, gs, bq, z, Md, Kv, A3, r3, M, v):
         return False
-    F = np.zeros((ns, ns))
-    rhs = np.zeros(ns)
-    sol = np.zeros(ns)
+    nt = ns * (ns + 1) // 2
     for it in range(4):
-        for c in range(dim):
-            for i1 in range(ns):
-                rhs[i1] = 1.0 if (pp[i1] == c and qq[i1] == c) else 0.0
-                for i2 in range(ns):
-                    F[i1, i2] = 0.0
+        if it > 0:
+            # converged: K changed the weights b_J - K . g*_J by round-off only, so the remaining
+            # iterations would rebuild the same systems (same P and K to round-off)
+            dk = 0.0
+            wk = 0.0
             for j in range(n):
-                J = indices[a + j]
-                rr = r[j] * r[j]
-                b = 0.0
+                d = 0.0
                 kg = 0.0
                 for cc in range(dim):
-                    b += dx[j, cc] * g[j, cc]
+                    d += (Kv[cc] - Kp[cc]) * gs[j, cc]
                     kg += Kv[cc] * gs[j, cc]
-                b /= rr
-                t0 = V[J] * (dx[j, c] * dx[j, c] / rr) * (b - kg)
-                for k in range(ns):
-                    ek = dx[j, pp[k]] * dx[j, qq[k]] / rr
-                    if pp[k] != qq[k]:
-                        ek *= 2.0
-                    for mm in range(ns):
-                        F[mm, k] += t0 * ek * dx[j, pp[mm]] * dx[j, qq[mm]]
-            if not _solve_small(F, rhs, sol, 1e-8):
+                dk = max(dk, abs(d))
+                wk = max(wk, abs(bq[j] - kg))
+            if dk <= K_ITERATION_RTOL * wk:
+                break
+        for cc in range(dim):
+            Kp[cc] = Kv[cc]
+        for c in range(dim):
+            for t in range(nt):
+                S[c, t] = 0.0
+        for j in range(n):
+            J = indices[a + j]
+            kg = 0.0
+            for cc in range(dim):
+                kg += Kv[cc] * gs[j, cc]
+            u = V[J] * (bq[j] - kg) / rr[j]
+            for c in range(dim):
+                uc = u * ecc[j, c]
+                for t in range(nt):
+                    S[c, t] += uc * DD[j, t]
+        for c in range(dim):
+            t = 0
+            for m in range(ns):
+                rhs[m] = 1.0 if m == dg[c] else 0.0
+                for k in range(m, ns):
+                    F[m, k] = S[c, t] * (1.0 if pp[k] == qq[k] else 2.0)
+                    F[k, m] = S[c, t] * (1.0 if pp[m] == qq[m] else 2.0)
+                    t += 1
+            if not _solve_small(F, rhs, sol, 1e-8, M, v):
                 return False
             for mm in range(ns):
                 P[c, pp[mm], qq[mm]] = sol[mm]
                 P[c, qq[mm], pp[mm]] = sol[mm]
-        if not _row_K(n, a, indices, V, dx, r, g, gs, Md, P, Kv):
+        _shape_factors(n, E2, ecc, pp, qq, P, z)
+        if not _row_K(n, a, indices, V, dx, gs, bq, z, Md, Kv, A3, r3, M, v):
             return False
     return True
 
@@ -198,7 +262,28 @@ def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma,
     P = np.zeros((dim, dim, dim))
     q = np.zeros(maxdeg)
     Kv = np.zeros(dim)
+    Kp = np.zeros(dim)
     T = np.zeros(maxdeg)
+    # workspaces of the consistent diagonal part (see _moment_shape)
+    ns = dim * (dim + 1) // 2
+    pp = np.zeros(ns, np.int64)
+    qq = np.zeros(ns, np.int64)
+    dg = np.zeros(dim, np.int64)
+    _sym_index(dim, pp, qq, dg)
+    rr_ = np.zeros(maxdeg)
+    bq = np.zeros(maxdeg)
+    E2 = np.zeros((maxdeg, ns))
+    ecc = np.zeros((maxdeg, dim))
+    DD = np.zeros((maxdeg, ns * (ns + 1) // 2))
+    z = np.zeros((maxdeg, dim))
+    S = np.zeros((dim, ns * (ns + 1) // 2))
+    F = np.zeros((ns, ns))
+    rhs6 = np.zeros(ns)
+    sol6 = np.zeros(ns)
+    A3 = np.zeros((dim, dim))
+    r3 = np.zeros(dim)
+    Mw = np.zeros((ns, ns))
+    vw = np.zeros(ns)
     for I in range(n_owned):
         a = indptr[I]
         n = indptr[I + 1] - a
@@ -260,7 +345,9 @@ def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma,
         if scheme == SCHEME_III and consistent:
             for p in range(dim):
                 Md[p] = K[I, p, p]
-            use_shape = _moment_shape(n, a, indices, V, dx, r, g, gs, Md, P, Kv)
+            _row_geometry(n, dx, r, g, pp, qq, dg, rr_, bq, E2, ecc, DD)
+            use_shape = _moment_shape(n, a, indices, V, dx, gs, Md, P, Kv, Kp, pp, qq, dg, rr_, bq, E2, ecc,
+                                      DD, z, S, F, rhs6, sol6, A3, r3, Mw, vw)
             for attempt in range(2):
                 if not use_shape:
                     # fallback that stays exact for linear fields: P_c = I, K from the first moment,
@@ -270,23 +357,23 @@ def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma,
                         for p in range(dim):
                             for q_ in range(dim):
                                 P[c, p, q_] = 1.0 if p == q_ else 0.0
-                    if not _row_K(n, a, indices, V, dx, r, g, gs, Md, P, Kv):
+                    _shape_factors(n, E2, ecc, pp, qq, P, z)
+                    if not _row_K(n, a, indices, V, dx, gs, bq, z, Md, Kv, A3, r3, Mw, vw):
                         break
                 pos_ = 0.0
                 neg_ = 0.0
                 m2 = 0.0
                 for k in range(n):
                     J = indices[a + k]
-                    _pair_tensor(scheme, mean, K[I], K[J], Mb)
-                    rr = r[k] * r[k]
-                    b = 0.0
                     kg = 0.0
+                    wb = 0.0
+                    wd = 0.0
                     for p in range(dim):
-                        b += dx[k, p] * g[k, p]
                         kg += Kv[p] * gs[k, p]
-                        Mdb[p] = Mb[p, p]
-                    T[k] = _shape_weight(dx[k], rr, Mdb, P) * (b / rr - kg)
-                    m2 += V[J] * 2.0 * _shape_weight(dx[k], rr, Md, P) * (b / rr - kg) * rr
+                        wb += _diagonal_mean(mean, K[I, p, p], K[J, p, p]) * z[k, p]
+                        wd += Md[p] * z[k, p]
+                    T[k] = wb * (bq[k] - kg)
+                    m2 += V[J] * 2.0 * wd * (bq[k] - kg) * rr_[k]
                     if T[k] > 0.0:
                         pos_ += V[J] * T[k]
                     else:
@@ -359,3 +446,142 @@ def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma,
             out_vals[o + kk] = -tij
             diag += tij
         out_vals[o + pos] = diag
+
+
+# ---------------------------------------------------------------------------------------------
+# The off-diagonal part -D (K_o G) of Schemes III and "divergence", Eqs. (4.71)-(4.72), row by row
+# ---------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True, error_model="numpy")
+def entry_particles(n_owned, indptr, indices, out_indptr, out_cols, gidx, loc):
+    """Local particle index of every entry of the two-point CSR (neighbours sorted by global index,
+    the diagonal in place, as :func:`write_columns` lays them out)."""
+    for I in range(n_owned):
+        a = indptr[I]
+        o = out_indptr[I]
+        n = out_indptr[I + 1] - o
+        k = 0
+        for kk in range(n):
+            if out_cols[o + kk] == gidx[I]:
+                loc[o + kk] = I
+            else:
+                loc[o + kk] = indices[a + k]
+                k += 1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def velocity_rows(n_owned, out_indptr, g_vals, Ko, h_vals):
+    """Rows of ``H = K_o G`` on the pattern of G: ``h_(m, a) = sum_b Ko[I, a, b] g_(m, b)``."""
+    dim = Ko.shape[1]
+    for I in range(n_owned):
+        for m in range(out_indptr[I], out_indptr[I + 1]):
+            for p in range(dim):
+                v = 0.0
+                for q in range(dim):
+                    v += Ko[I, p, q] * g_vals[m * dim + q]
+                h_vals[m * dim + p] = v
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _grown(a, used, need):
+    """``a`` with room for ``need`` entries (the first ``used`` kept; at least 1.5 times larger)."""
+    if need <= a.shape[0]:
+        return a
+    b = np.empty(max(need, a.shape[0] + a.shape[0] // 2 + 16), a.dtype)
+    b[:used] = a[:used]
+    return b
+
+
+@numba.njit(cache=True, error_model="numpy")
+def product_rows(n_owned, dim, rstart, ip, cols, vals, g_vals, scheme_row, loc, h_ip, h_cols, h_vals, mark,
+                 acc, cols_d, vals_d, cols_o, vals_o):
+    """``A - D H`` as split CSR rows (diagonal block: owned columns ``rstart .. rstart + n_owned - 1`` in
+    local numbering; off-diagonal block in global numbering; each row sorted), in one pass.
+
+    The pattern of row I is the union of the H rows of its entries J, on every row (boundary rows keep
+    it as stored zeros, as PETSc's symbolic product did); ``D[I, (J, a)]`` = ``g_vals`` of row I's
+    entry J on scheme rows, zero on the others. ``mark`` and ``acc`` (n_global) are workspaces, ``mark``
+    holding values below 0. ``cols_d, vals_d, cols_o, vals_o`` are first guesses of the output arrays
+    (grown when full). Returns ``(ind_d, cols_d, vals_d, ind_o, cols_o, vals_o)`` trimmed to size."""
+    ind_d = np.zeros(n_owned + 1, cols_d.dtype)
+    ind_o = np.zeros(n_owned + 1, cols_o.dtype)
+    maxrow = 0
+    for I in range(n_owned):
+        tot = 0
+        for kk in range(ip[I], ip[I + 1]):
+            J = loc[kk]
+            tot += h_ip[J + 1] - h_ip[J]
+        maxrow = max(maxrow, tot)
+    buf = np.zeros(maxrow, np.int64)
+    nd = 0
+    no = 0
+    for I in range(n_owned):
+        stamp = I
+        nb = 0
+        sch = scheme_row[I]
+        for kk in range(ip[I], ip[I + 1]):
+            J = loc[kk]
+            m0 = h_ip[J]
+            m1 = h_ip[J + 1]
+            if sch and dim == 3:
+                d0 = g_vals[3 * kk]
+                d1 = g_vals[3 * kk + 1]
+                d2 = g_vals[3 * kk + 2]
+                for m in range(m0, m1):
+                    c = h_cols[m]
+                    v = d0 * h_vals[3 * m] + d1 * h_vals[3 * m + 1] + d2 * h_vals[3 * m + 2]
+                    if mark[c] != stamp:
+                        mark[c] = stamp
+                        buf[nb] = c
+                        nb += 1
+                        acc[c] = v
+                    else:
+                        acc[c] += v
+            elif sch and dim == 2:
+                d0 = g_vals[2 * kk]
+                d1 = g_vals[2 * kk + 1]
+                for m in range(m0, m1):
+                    c = h_cols[m]
+                    v = d0 * h_vals[2 * m] + d1 * h_vals[2 * m + 1]
+                    if mark[c] != stamp:
+                        mark[c] = stamp
+                        buf[nb] = c
+                        nb += 1
+                        acc[c] = v
+                    else:
+                        acc[c] += v
+            else:  # 1D scheme rows, or a boundary row (pattern only: D is zero there)
+                d0 = g_vals[kk] if sch else 0.0
+                for m in range(m0, m1):
+                    c = h_cols[m]
+                    v = d0 * h_vals[m * dim]
+                    if mark[c] != stamp:
+                        mark[c] = stamp
+                        buf[nb] = c
+                        nb += 1
+                        acc[c] = v
+                    else:
+                        acc[c] += v
+        for t in range(nb):  # A - D H, as MatAXPY(A, -1, DH) summed it
+            acc[buf[t]] = -acc[buf[t]]
+        for kk in range(ip[I], ip[I + 1]):
+            acc[cols[kk]] = vals[kk] + acc[cols[kk]]
+        srt = np.sort(buf[:nb])
+        cols_d = _grown(cols_d, nd, nd + nb)
+        vals_d = _grown(vals_d, nd, nd + nb)
+        cols_o = _grown(cols_o, no, no + nb)
+        vals_o = _grown(vals_o, no, no + nb)
+        for t in range(nb):
+            c = srt[t]
+            if rstart <= c < rstart + n_owned:
+                cols_d[nd] = c - rstart
+                vals_d[nd] = acc[c]
+                nd += 1
+            else:
+                cols_o[no] = c
+                vals_o[no] = acc[c]
+                no += 1
+        ind_d[I + 1] = nd
+        ind_o[I + 1] = no
+    return ind_d, cols_d[:nd], vals_d[:nd], ind_o, cols_o[:no], vals_o[:no]

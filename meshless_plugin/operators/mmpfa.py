@@ -32,6 +32,10 @@ Notes
   the pair mean's ratio reproduces the second moments ``2 K_d,I``; the pair means (4.70) still carry
   the discontinuities. Where the system is singular (some boundary particles) the row falls back to
   the printed form. ``diagonal_part="thesis"`` is the literal (4.69).
+* The off-diagonal product ``-D (K_o G)`` is summed row by row in numba (``_tensor_jit.product_rows``)
+  with the rows of ``K_o G`` of ghost particles fetched from their owners; its pattern is the
+  structural one of the product (boundary rows keep the two-ring pattern as stored zeros), as when
+  PETSc's ``MatMatMult`` and ``MatAXPY`` built it.
 * The meshless transmissibilities (4.63)/(4.88) of the assembled operator are
   ``T_IJ = -A_IJ`` (:meth:`TensorOperator.transmissibilities`).
 """
@@ -39,7 +43,7 @@ Notes
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -50,7 +54,7 @@ from .._parallel import raise_collectively
 from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..kernels import get_kernel, gradient_id
 from . import _tensor_jit as jit
-from .assembly import create_aij, row_kinds, scale_dirichlet_rows
+from .assembly import SplitCSR, create_aij, create_aij_split, row_kinds, scale_dirichlet_rows
 from .isotropic import _status_message
 
 __all__ = ["TENSOR_SCHEMES", "TensorOperator", "assemble_mmpfa", "check_tensor_field", "as_tensor_field"]
@@ -75,6 +79,8 @@ class TensorOperator:
     time_neighbours: float
     time_assemble: float
     dirichlet_scale: float = 1.0
+    #: wall time of the stages of :func:`assemble_mmpfa` (neighbours, rows, off-diagonal product, petsc)
+    time_stages: dict[str, float] = field(default_factory=dict)
 
     def transmissibilities(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """Owned rows' meshless transmissibilities ``T_IJ = -A_IJ`` (J != I), Eqs. (4.63), (4.88):
@@ -171,64 +177,105 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
                              jit.MEAN_HARMONIC if diagonal_mean == "harmonic" else jit.MEAN_ARITHMETIC,
                              diagonal_part == "consistent", kind, np.ascontiguousarray(cloud.normal), ip, cols, vals, status, fallback,
                              cols, gvals)
+    t_rows = time.perf_counter()
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
     dscale = scale_dirichlet_rows(comm, ip, cols, vals, kind, dirichlet_diagonal,
                                   int(cloud.global_index[0]) if n else 0)
-    A = create_aij(comm, n, cloud.n_global, ip, cols, vals)
-    Ko = Kf.copy()
-    if sid == jit.SCHEME_III:
-        for p in range(dim):
-            Ko[:, p, p] = 0.0
-    if sid in (jit.SCHEME_III, jit.SCHEME_DIV) and comm.allreduce(float(np.abs(Ko[:n]).max()) if n else 0.0) > 0.0:
-        A = _add_off_diagonal_part(A, cloud, ip, cols, gvals, Ko, kind)
+    Ko = None
+    if sid in (jit.SCHEME_III, jit.SCHEME_DIV):
+        Ko = Kf.copy()
+        if sid == jit.SCHEME_III:
+            for p in range(dim):
+                Ko[:, p, p] = 0.0
+        if comm.allreduce(float(np.abs(Ko[:n]).max()) if n else 0.0) == 0.0:
+            Ko = None
+    if Ko is None:
+        t_product = time.perf_counter()
+        A = create_aij(comm, n, cloud.n_global, ip, cols, vals)
+    else:
+        csr = _with_off_diagonal_part(cloud, neighbours, ip, cols, vals, gvals, Ko, kind)
+        t_product = time.perf_counter()
+        A = create_aij_split(comm, n, cloud.n_global, csr)
     t2 = time.perf_counter()
     return TensorOperator(A=A, cloud=cloud, neighbours=neighbours, scheme=scheme, kernel=k.name,
                           gradient=gradient, row_kind=kind.astype(np.int8),
                           n_fallback=int(comm.allreduce(int(fallback.sum()))),
                           nnz=int(A.getInfo()["nz_used"]), time_neighbours=t1 - t0, time_assemble=t2 - t1,
-                          dirichlet_scale=dscale)
+                          dirichlet_scale=dscale,
+                          time_stages={"neighbours": t1 - t0, "rows": t_rows - t1,
+                                       "off-diagonal product": t_product - t_rows, "petsc": t2 - t_product})
 
 
-def _add_off_diagonal_part(A, cloud, ip, cols, gvals, Ko, kind):
-    """``A += -D (K_o G)``, Eqs. (4.71)-(4.72); D only on scheme rows."""
+def _with_off_diagonal_part(cloud, neighbours, ip, cols, vals, gvals, Ko, kind) -> SplitCSR:
+    """``A - D (K_o G)``, Eqs. (4.71)-(4.72), as split CSR rows: D only on scheme rows.
+
+    ``H = K_o G`` row by row on G's pattern (rows of ghost particles from their owners), then row I of
+    the product is ``sum_(J, a) D[I, (J, a)] H[(J, a), :]`` over the entries J of row I, with
+    ``D[I, (J, a)]`` = ``G[(I, a), J]`` (V_J g*_a), summed in a dense accumulator over the global
+    columns and written sorted, row after row, into the split arrays PETSc adopts (the two-ring
+    stencil; no PETSc product, no per-pair Python objects)."""
     comm = cloud.comm
     n, N, dim = cloud.n_owned, cloud.n_global, cloud.dim
-    gv = gvals.reshape(-1, dim)
-    # H = K_o G: rows (I, a) = sum_b Ko[I, a, b] G[(I, b), :]   (n*dim x n)
-    rows_of = np.repeat(np.arange(n), np.diff(ip))
-    Hv = np.einsum("kab,kb->ka", Ko[:n][rows_of], gv)  # (nnz, dim)
-    h_ip = np.zeros(n * dim + 1, np.int64)
-    cnt = np.repeat(np.diff(ip), dim)
-    np.cumsum(cnt, out=h_ip[1:])
-    # row (I, a) holds the columns of row I
-    idx = _row_block_index(ip, dim)
-    h_cols = cols[idx]
-    h_vals = Hv[idx, _block_component(ip, dim)]
-    H = create_aij(comm, n * dim, N * dim, h_ip, h_cols, h_vals, col_sizes=(n, N))
-    # D: row I, columns (J, a): V_J g*_a (same values as G, transposed blocks); zero on BC rows
-    scheme_row = (kind == 0)[rows_of]
-    d_cols = (cols[:, None] * dim + np.arange(dim)[None, :]).ravel()
-    d_vals = (gv * scheme_row[:, None]).ravel()
-    d_ip = ip * dim
-    D = create_aij(comm, n, N, d_ip, d_cols, d_vals, col_sizes=(n * dim, N * dim))
-    DH = D.matMult(H)
-    A.axpy(-1.0, DH, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
-    for M in (H, D, DH):
-        M.destroy()
-    return A
+    gidx = np.asarray(cloud.global_index)
+    rstart = int(gidx[0]) if n else 0
+    hv = np.empty(len(gvals))
+    jit.velocity_rows(n, ip, gvals, Ko, hv)
+    loc = np.empty(len(cols), np.int64)
+    jit.entry_particles(n, neighbours.indptr, neighbours.indices, ip, cols, gidx, loc)
+    h_ip, h_cols, h_vals, hrow = _rows_with_ghosts(cloud, ip, cols, hv)
+    if hrow is not None:
+        loc = hrow[loc]
+    mark = np.full(N, -1, np.int64)
+    acc = np.empty(N)
+    # first guess of the two-ring's size: 6 times the one-ring's (about 5.5 on 3D lattices)
+    own = (cols >= rstart) & (cols < rstart + n)
+    cap_d = 6 * int(own.sum()) + 16
+    cap_o = 6 * int(len(cols) - own.sum()) + 16
+    it = PETSc.IntType
+    ind_d, cols_d, vals_d, ind_o, cols_o, vals_o = jit.product_rows(
+        n, dim, rstart, ip, cols, vals, gvals, kind == 0, loc, h_ip, h_cols, h_vals, mark, acc,
+        np.empty(cap_d, it), np.empty(cap_d), np.empty(cap_o, it), np.empty(cap_o))
+    return SplitCSR(ind_d, cols_d, vals_d, ind_o, cols_o, vals_o)
 
 
-def _row_block_index(ip, dim):
-    """For CSR rows i, the entry indices of row i repeated dim times (rows (i, 0..dim-1))."""
-    starts, ends = ip[:-1], ip[1:]
-    lens = ends - starts
-    rep_starts = np.repeat(starts, dim)
-    rep_lens = np.repeat(lens, dim)
-    offs = np.arange(rep_lens.sum()) - np.repeat(np.cumsum(rep_lens) - rep_lens, rep_lens)
-    return np.repeat(rep_starts, rep_lens) + offs
+def _rows_with_ghosts(cloud, ip, cols, hv):
+    """The rows of ``H`` (pattern of G, ``dim`` values an entry) of every local particle: ``(indptr,
+    columns, values, hrow)`` where ``hrow`` maps a local particle to its row (None: the identity).
 
-
-def _block_component(ip, dim):
-    lens = np.diff(ip)
-    comp = np.tile(np.arange(dim), len(lens))
-    return np.repeat(comp, np.repeat(lens, dim))
+    Ghost rows come from their owners (``MatCreateSubMatrices`` of a matrix with the columns
+    ``(K, a) -> dim K + a``), on one rank from the owned row of the same global index."""
+    n, N, dim, nl = cloud.n_owned, cloud.n_global, cloud.dim, cloud.n_local
+    comm = cloud.comm
+    if comm.size == 1 and nl == n:
+        return ip, cols, hv, None
+    gidx = np.asarray(cloud.global_index)
+    rstart = int(gidx[0]) if n else 0
+    hrow = np.arange(nl, dtype=np.int64)
+    if comm.size == 1:
+        hrow[n:] = gidx[n:] - rstart
+        return ip, cols, hv, hrow
+    # collective from here on (every rank, with or without ghosts)
+    ghosts, inverse = np.unique(gidx[n:], return_inverse=True)
+    hrow[n:] = n + inverse
+    M = create_aij(comm, n, N, ip * dim, (cols[:, None] * dim + np.arange(dim)[None, :]).ravel(), hv.copy(),
+                   col_sizes=(n * dim, N * dim))
+    isr = PETSc.IS().createGeneral(ghosts.astype(PETSc.IntType), comm=PETSc.COMM_SELF)
+    isc = PETSc.IS().createStride(N * dim, 0, 1, comm=PETSc.COMM_SELF)
+    sub = M.createSubMatrices(isr, isc)[0]
+    si, sj, sv = sub.getValuesCSR()
+    for obj in (sub, M, isr, isc):
+        obj.destroy()
+    si, sj = np.asarray(si, np.int64), np.asarray(sj, np.int64)
+    row = np.repeat(np.arange(len(ghosts)), np.diff(si))
+    col = sj // dim
+    key = row * N + col
+    new = np.ones(len(key), bool)
+    new[1:] = key[1:] != key[:-1]
+    grp = np.cumsum(new) - 1
+    g_cols = col[new]
+    g_vals = np.zeros(len(g_cols) * dim)
+    g_vals[grp * dim + sj % dim] = sv
+    g_ip = np.zeros(len(ghosts) + 1, np.int64)
+    np.cumsum(np.bincount(row[new], minlength=len(ghosts)), out=g_ip[1:])
+    h_ip = np.concatenate([ip[:n], ip[n] + g_ip])
+    return h_ip, np.concatenate([cols, g_cols]), np.concatenate([hv, g_vals]), hrow
