@@ -4,11 +4,14 @@ the boundary data) and what it gives back (:class:`SceneResult`); shared by :mod
 
 from __future__ import annotations
 
+import resource
+import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 import numpy.typing as npt
+from mpi4py import MPI
 
 from ..cloud import PointCloud, create_box_cloud, create_cell_cloud
 from ..kernels import get_kernel
@@ -16,7 +19,7 @@ from .exact import SERIES, ExactSolution, expression_function, expression_soluti
 from .permeability import is_cellwise
 from .scene import Scene, SceneError, gmsh_path
 
-__all__ = ["SceneResult", "build_cloud", "gmsh_mesh", "exact_solution_of", "boundary_functions", "scene_field"]
+__all__ = ["SceneResult", "finish_record", "build_cloud", "gmsh_mesh", "exact_solution_of", "boundary_functions", "scene_field"]
 
 
 @dataclass
@@ -45,6 +48,23 @@ class SceneResult:
     weights: npt.NDArray[np.float64] | None = None
     cell_ids: npt.NDArray[np.int64] | None = None
     cell_values: npt.NDArray[np.float64] | None = None
+
+
+def finish_record(rec: dict[str, Any], comm: Any, times: dict[str, float], t_start: float,
+                  diagnostics: dict[str, Any]) -> dict[str, Any]:
+    """Total and wall time (max over ranks), peak memory and diagnostics: the common record tail of
+    every method. ``times`` holds the timed steps; ``total`` is their sum (what the method costs: not
+    the exact solution or the error evaluation), ``wall`` the time since ``t_start``."""
+    steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
+    t = {k: float(times.get(k, 0.0)) for k in steps}
+    # total = what the method costs (not the exact solution or the error evaluation)
+    t["total"] = sum(t.values())
+    t["wall"] = time.perf_counter() - t_start
+    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in t.items()}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+    rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
+    rec["diagnostics"] = diagnostics
+    return rec
 
 
 def build_cloud(scene: Scene, comm: Any) -> PointCloud:

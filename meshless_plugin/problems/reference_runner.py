@@ -10,14 +10,13 @@ The record has the keys of the meshless runs (:mod:`.runner`).
 
 from __future__ import annotations
 
-import resource
 import time
 from typing import Any
 
 import numpy as np
 from mpi4py import MPI
 
-from .build import SceneResult, boundary_functions, exact_solution_of, gmsh_mesh
+from .build import SceneResult, boundary_functions, exact_solution_of, finish_record, gmsh_mesh
 from .errors import error_record, lumped_mass
 from .permeability import cell_array, is_cellwise
 from .scene import SIDES, Scene, SceneError
@@ -36,15 +35,7 @@ def _finish(rec, comm, scene, exact, points, values, weights, t_start, mask=None
     if exact is not None:
         ue = exact.u(points[:, : scene.dim])
         rec["error"] = error_record(comm, values, ue, weights, mask, measured_at=measured_at)
-    times = rec.pop("times")
-    steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
-    t = {k: float(times.get(k, 0.0)) for k in steps}
-    t["total"] = sum(t.values())
-    t["wall"] = time.perf_counter() - t_start
-    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in t.items()}
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
-    rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
-    rec["diagnostics"] = {}
+    finish_record(rec, comm, rec.pop("times"), t_start, {})
     return SceneResult(rec, solution=np.asarray(values), points=np.asarray(points), weights=np.asarray(weights),
                        cell_ids=None if cells[0] is None else np.asarray(cells[0]),
                        cell_values=None if cells[1] is None else np.asarray(cells[1]))

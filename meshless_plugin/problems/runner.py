@@ -20,7 +20,6 @@ assembles no right-hand side and runs no solver.
 
 from __future__ import annotations
 
-import resource
 import time
 from typing import Any
 
@@ -30,7 +29,14 @@ from mpi4py import MPI
 
 from ..cloud import PointCloud
 from ..operators import LinearProblem, create_vector, solve_linear_system
-from .build import SceneResult, boundary_functions, build_cloud, exact_solution_of, gmsh_mesh
+from .build import (
+    SceneResult,
+    boundary_functions,
+    build_cloud,
+    exact_solution_of,
+    finish_record,
+    gmsh_mesh,
+)
 from .errors import error_record, l2_error, max_abs, relative_l2, rms
 from .exact import ExactSolution
 from .permeability import permeability_at_particles
@@ -155,21 +161,6 @@ def _operator_task(scene: Scene, cloud: PointCloud, exact: ExactSolution, op: An
     except ValueError:
         rel = None  # zero source: a relative error is undefined
     return {"l2_rel": rel, "l2": rms(comm, Au - q, V), "max_abs": max_abs(comm, Au - q), "measured_at": "all"}
-
-
-def finish_record(rec: dict[str, Any], comm: Any, times: dict[str, float], t_start: float,
-                  diagnostics: dict[str, Any]) -> dict[str, Any]:
-    """Total and wall time (max over ranks), peak memory and diagnostics: the common record tail."""
-    steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
-    t = {k: float(times.get(k, 0.0)) for k in steps}
-    # total = what the method costs (not the exact solution or the error evaluation)
-    t["total"] = sum(t.values())
-    t["wall"] = time.perf_counter() - t_start
-    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in t.items()}
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
-    rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
-    rec["diagnostics"] = diagnostics
-    return rec
 
 
 def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> SceneResult:
