@@ -203,3 +203,28 @@ def test_compare_charges_the_cheapest_run_that_reaches_a_target():
     assert c["1e-02"] == pytest.approx(10 ** 0.5)  # interpolated between the first two runs
     assert c["1e-04"] == 5.0  # the finest run is also the cheapest that reaches 1e-4
     assert _threshold_costs(recs[:1])["1e-02"] is None
+
+
+def test_run_writes_vtu_and_png_atomically_and_refuses_a_bad_path_on_every_rank(tmp_path_factory):
+    comm = MPI.COMM_WORLD
+    base = Path(comm.bcast(str(tmp_path_factory.mktemp("out")) if comm.rank == 0 else None))
+    scene = base / "s.toml"
+    blocker = base / "file"
+
+    def write(vtu, png):
+        if comm.rank == 0:
+            scene.write_text('name = "o"\n[domain]\nbox = [[0, 1], [0, 1]]\n[particles]\nn = [9, 9]\n'
+                             '[exact]\nsolution = "1 + x*y"\n'
+                             f'[output]\nvtu = "{vtu}"\npng = "{png}"\n')
+            blocker.write_text("not a folder")
+        comm.Barrier()
+
+    write(base / "u.vtu", base / "u.png")
+    assert main(["run", str(scene), "--quiet"]) == 0
+    comm.Barrier()
+    assert (base / "u.vtu").stat().st_size > 0 and (base / "u.png").read_bytes()[:4] == b"\x89PNG"
+    assert not list(base.glob(".u*"))  # no temporary file left
+    write(blocker / "u.vtu", base / "v.png")  # a folder that is a file
+    assert main(["run", str(scene), "--quiet"]) == 2  # on every rank, not only rank 0
+    write(base / "u.txt", base / "v.png")
+    assert main(["run", str(scene), "--quiet"]) == 2

@@ -1,7 +1,14 @@
 """I/O: JSON/CSV results (atomic), scene files, pictures, VTU particle files, SPE10 data."""
 
-from .results import atomic_write, clean_record, write_csv, write_json_atomic
+from .results import (
+           atomic_path,
+           atomic_write,
+           clean_record,
+           write_columns_csv,
+           write_csv,
+           write_json_atomic,
+)
 from .scenes import SceneFileError, read_scene_toml, resolve_scene, shipped_scenes
 
-__all__ = ["SceneFileError", "atomic_write", "clean_record", "read_scene_toml", "resolve_scene", "shipped_scenes",
-           "write_csv", "write_json_atomic"]
+__all__ = ["SceneFileError", "atomic_path", "atomic_write", "clean_record", "read_scene_toml", "resolve_scene",
+           "shipped_scenes", "write_columns_csv", "write_csv", "write_json_atomic"]

@@ -13,7 +13,8 @@ from typing import IO, Any, Iterable, Iterator
 
 import numpy as np
 
-__all__ = ["clean_record", "atomic_write", "write_json_atomic", "write_csv", "flatten"]
+__all__ = ["clean_record", "atomic_write", "atomic_path", "write_json_atomic", "write_csv", "write_columns_csv",
+           "flatten"]
 
 
 def clean_record(rec: Any) -> Any:
@@ -44,6 +45,23 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kw: Any) -> It
     try:
         with os.fdopen(fd, mode, **open_kw) as fh:
             yield fh
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary path next to ``path`` with the same suffix (for writers that take a file name, such
+    as meshio or matplotlib), renamed onto ``path`` when the block ends without an exception."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.stem}.", suffix=p.suffix)
+    os.close(fd)
+    try:
+        yield Path(tmp)
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
@@ -95,3 +113,24 @@ def write_csv(path: str | os.PathLike, records: Iterable[dict[str, Any]]) -> Non
         w.writeheader()
         for r in rows:
             w.writerow(r)
+
+
+def write_columns_csv(path: str | os.PathLike, columns: dict[str, Any]) -> None:
+    """Columns of equal length (``{"t": [...], "v": [...]}``) as CSV, through :func:`write_csv`.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> write_columns_csv(d / "h.csv", {"t": [0.0, 0.5], "v": [1, 2]})
+    >>> print((d / "h.csv").read_text().strip())
+    t,v
+    0.0,1
+    0.5,2
+    """
+    keys = list(columns)
+    cols = [np.asarray(columns[k]).tolist() for k in keys]
+    if len({len(c) for c in cols}) > 1:
+        sizes = ", ".join(f"{k}: {len(c)}" for k, c in zip(keys, cols))
+        raise ValueError(f"write_columns_csv: columns differ in length ({sizes})")
+    write_csv(path, [dict(zip(keys, row)) for row in zip(*cols)])
