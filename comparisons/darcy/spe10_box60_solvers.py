@@ -20,7 +20,7 @@ import tomllib
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshless_plugin._parallel import pushed_options
+from meshless_plugin.operators import solve_linear_system
 from meshless_plugin.problems import parse_scene
 from meshless_plugin.problems.permeability import permeability_at_particles
 from meshless_plugin.problems.runner import build_cloud, exact_solution_of, meshless_problem
@@ -59,24 +59,13 @@ only = sys.argv[3].split(",") if len(sys.argv) > 3 else None
 for i, (name, opts) in enumerate(cands.items()):
     if only and str(i) not in only:
         continue
-    x = A.createVecRight()
-    ksp = PETSc.KSP().create(comm)
-    pre = f"s{i}_"
-    with pushed_options(pre, {**base, **opts}):
-        ksp.setOptionsPrefix(pre)
-        ksp.setOperators(A)
-        ksp.setFromOptions()
-        t1 = time.perf_counter()
-        ksp.setUp()
-        t2 = time.perf_counter()
-        ksp.solve(b, x)
-        t3 = time.perf_counter()
+    x, info = solve_linear_system(A, b, {**base, **opts}, prefix=f"s{i}_")
     r = A.createVecLeft()
     A.mult(x, r)
     r.axpy(-1, b)
-    PETSc.Sys.Print(f"{name}: reason {ksp.getConvergedReason()} its {ksp.getIterationNumber()} "
-                    f"true rel res {r.norm() / b.norm():.2e} setup {t2 - t1:.1f}s solve {t3 - t2:.1f}s")
+    PETSc.Sys.Print(f"{name}: reason {info['reason']} its {info['iterations']} true rel res "
+                    f"{r.norm() / b.norm():.2e} setup {info['setup']:.1f}s solve {info['solve']:.1f}s")
     PETSc.Sys.Print(f"   min/max {x.min()[1]} {x.max()[1]}")
-    for o in (ksp, x, r):
+    for o in (x, r):
         o.destroy()
 problem.destroy()
