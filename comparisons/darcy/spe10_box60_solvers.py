@@ -1,7 +1,7 @@
 """Krylov solvers and preconditioners on one SPE10 scene's meshless system (default: spe10_box60).
 
 The shipped ``spe10_box60`` (f = 1.001, face particles, Scheme III with the consistent diagonal part)
-is not an M-matrix at kz/kx = 1e-4 (docs/readings.md): GMRES(200) + BoomerAMG breaks down. This
+is not an M-matrix at kz/kx = 1e-4 (docs/reports/readings.md): GMRES(200) + BoomerAMG breaks down. This
 assembles the scene's system once (face layout; Dirichlet rows scaled as in the runner) and runs
 each candidate to rtol 1e-10 (at most 600 iterations), printing the reason, iterations, the true
 relative residual, the times and the solution range.

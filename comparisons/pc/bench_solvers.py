@@ -13,7 +13,7 @@ JSON to ``comparisons/out/pc/``.
     ./setup.sh -- python comparisons/pc/bench_solvers.py --problems islands fractures spe10
     ./setup.sh -- mpirun -n 2 python comparisons/pc/bench_solvers.py --problems spe10
 
-See docs/preconditioners.md for the solver names and the measured tables.
+See docs/reports/preconditioners.md for the solver names and the measured tables.
 """
 
 from __future__ import annotations
