@@ -14,9 +14,9 @@ For each size N (default 1e5 and 1e6 unknowns, 2D), in the same run:
 The printed ratio is the throughput ratio (unknowns per second, SPH over FEM) = t_FEM / t_SPH, with
 times the maximum over ranks. Each timing is the best of ``--repeat`` runs. Memory: the growth of
 the peak resident set during the assembly (VmHWM after resetting it through
-``/proc/self/clear_refs``, minus VmRSS before; ``resource.getrusage`` where the reset is refused), the Python-side peak traced by
-``tracemalloc`` (numpy arrays), and the bytes of the matrix' CSR arrays (from ``Mat.getInfo`` nonzeros), all per
-unknown. Writes JSON to ``--out``::
+``/proc/self/clear_refs``, minus VmRSS before; ``resource.getrusage`` where the reset is refused),
+the Python-side peak traced by ``tracemalloc`` (numpy arrays), and the bytes of the matrix' CSR
+arrays (from ``Mat.getInfo`` nonzeros), all per unknown. Writes JSON to ``--out``::
 
     python comparisons/isotropic/assembly_benchmark.py
     mpirun -n 2 python comparisons/isotropic/assembly_benchmark.py
@@ -185,7 +185,8 @@ def bench_fem(comm, N: int, repeat: int) -> dict:
         tracemalloc.stop()
         rss1 = _peak_bytes()
         info = A.getInfo(PETSc.Mat.InfoType.LOCAL)
-        rec = {"n_global": V.dofmap.index_map.size_global, "nnz": int(A.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"]),
+        nnz = int(A.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"])
+        rec = {"n_global": V.dofmap.index_map.size_global, "nnz": nnz,
                "t_create_matrix": _maxt(comm, t1 - t0), "t_assemble": _maxt(comm, t2 - t1),
                "t_total": _maxt(comm, t2 - t0), "rss_growth_bytes": comm.allreduce(rss1 - rss0),
                "tracemalloc_peak_bytes": comm.allreduce(py_peak),

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 import numpy.typing as npt
-from mpi4py import MPI
 from scipy.spatial import cKDTree
 
 from .._parallel import raise_collectively
@@ -44,10 +43,6 @@ class Neighbours:
 
     def counts(self) -> npt.NDArray[np.int64]:
         return np.diff(self.indptr)
-
-    @property
-    def max_degree(self) -> int:
-        return int(np.max(np.diff(self.indptr))) if self.indptr.size > 1 else 0
 
 
 @numba.njit(cache=True)

@@ -111,10 +111,6 @@ class PointCloud:
             bits |= side_bit(s)
         return (self.boundary_tags & bits) != 0
 
-    def support_radius(self, kernel_support: float) -> npt.NDArray[np.float64]:
-        """Per-particle support radius, ``support * h_tilde_I`` of Eq. (2.40) (upper bound)."""
-        return kernel_support * self.h
-
     # ------------------------------------------------------------------ ghost updates
     def ghost_update(self, values: npt.ArrayLike) -> npt.NDArray[Any]:
         """Return ``values`` on all local particles, given on the owned ones (first axis).

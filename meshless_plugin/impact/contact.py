@@ -72,7 +72,6 @@ class ContactSearch:
         self.weight = weight
         self.omega_max = 0.0
         self.enabled = np.unique(self.body).size > 1 and stiffness > 0.0
-        self._u_build: npt.NDArray | None = None
 
     def __repr__(self) -> str:
         return (f"ContactSearch(enabled={self.enabled}, surface={self.surface.size}, "

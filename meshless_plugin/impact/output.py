@@ -9,6 +9,8 @@ from typing import Any, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from ..io import atomic_write
+from ..io import write_csv as io_write_csv
 from .state import ParticleState
 
 __all__ = ["write_vtu", "write_pvd", "write_csv", "plot_probes", "plot_fields",
@@ -53,10 +55,30 @@ def write_pvd(path: str, entries: Sequence[tuple[float, str]]) -> None:
 
 
 def write_csv(path: str, history: dict[str, npt.NDArray[np.float64]]) -> None:
-    """Probe histories as CSV, one column per probe."""
+    """Probe histories as CSV, one column per probe (a header row of the names, then one row per
+    recorded time), through the package's one CSV writer :func:`meshless_plugin.io.write_csv`
+    (written to a temporary file and renamed into place).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "h.csv"
+    >>> write_csv(str(f), {"t": np.array([0.0, 1e-7]), "v": np.array([1.5, -2.0])})
+    >>> print(f.read_text().strip())
+    t,v
+    0.0,1.5
+    1e-07,-2.0
+    """
     keys = list(history)
-    data = np.column_stack([np.asarray(history[k], np.float64) for k in keys])
-    np.savetxt(path, data, delimiter=",", header=",".join(keys), comments="")
+    cols = [np.asarray(history[k], np.float64).tolist() for k in keys]
+    if len({len(c) for c in cols}) > 1:
+        raise ValueError(f"write_csv: histories of different lengths "
+                         f"{ {k: len(c) for k, c in zip(keys, cols)} }")
+    if cols and not cols[0]:  # no sample yet: the header alone
+        with atomic_write(path) as fh:
+            fh.write(",".join(keys) + "\n")
+        return
+    io_write_csv(path, [dict(zip(keys, row)) for row in zip(*cols)])
 
 
 def plot_probes(path: str, history: dict[str, npt.NDArray[np.float64]],

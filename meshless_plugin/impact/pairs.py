@@ -95,12 +95,6 @@ class ReferencePairs:
         return np.einsum("kab,kb->ka", self.C[owner], self.g) * self.active[:, None]
 
     @property
-    def gsb(self) -> npt.NDArray[np.float64]:
-        """Corrected gradients of the partners towards ``I``: ``-(S C_J S) g_IJ``."""
-        s = self.sgn
-        return -s * np.einsum("kab,kb->ka", self.C[self.nbr], s * self.g) * self.active[:, None]
-
-    @property
     def n_pairs(self) -> int:
         """Number of directed pairs."""
         return int(self.nbr.size)

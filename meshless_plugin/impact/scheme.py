@@ -1,24 +1,35 @@
-"""The total-Lagrangian SPH scheme for solids: configuration and ordered groups of terms.
+"""The total-Lagrangian SPH scheme for solids: configuration, set-up and the two passes of a step.
 
-As in PySPH, :class:`TLSPHScheme` only says *what* is computed and in which order
-(:meth:`TLSPHScheme.groups`); the time integration lives in
+As in PySPH, :class:`TLSPHScheme` only says *what* is computed and in which order: the groups
+``kinematics`` and ``constitutive`` (:meth:`TLSPHScheme.compute_stress`, one pass) and
+``forces`` (:meth:`TLSPHScheme.compute_forces`). The physics of the groups is in
+:mod:`~meshless_plugin.impact.terms`, the loops in :mod:`~meshless_plugin.impact.passes2d` and
+:mod:`~meshless_plugin.impact.passes3d`, and the time integration in
 :mod:`~meshless_plugin.impact.integrator`.
 """
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numba
 import numpy as np
 
-from . import passes2d, passes3d, terms
 from .bodies import Body
 from .contact import ContactSearch
 from .materials import PARAM_INDEX, Material, material_table
-from .pairs import (ReferencePairs, StepPairs, SymmetryPlane, build_reference_pairs,
-                    build_step_pairs, update_corrections)
+from .pairs import (
+    ReferencePairs,
+    StepPairs,
+    SymmetryPlane,
+    build_reference_pairs,
+    build_step_pairs,
+    update_corrections,
+)
+from .passes2d import internal_forces_2d_half, kinematics_and_stress_2d
+from .passes3d import internal_forces_3d_half, kinematics_and_stress_3d
 from .state import ParticleState, create_state
+from .terms import PRM, contact_forces
 
 __all__ = ["TLSPHScheme"]
 
@@ -36,10 +47,10 @@ class TLSPHScheme:
     ``av_heating`` (False) with ``heating``, the artificial-viscosity work (2.58)-(2.61) per
     unit mass also heats, ``dT/dt += pw_av / (rho c_v)`` (not in ``D`` of (3.38));
     ``contact_stiffness`` (2.0), ``contact_every`` (5); ``cfl`` (0.3) factor on (2.62)-(2.63);
-    ``specialised`` (True) step over the compact pair list with the plane-strain passes of
-    :mod:`~meshless_plugin.impact.passes2d` (about twice as fast in 2D) and, in 3D, the
-    half-list force pass of :mod:`~meshless_plugin.impact.passes3d`, instead of the generic
-    3x3 gather passes of :mod:`~meshless_plugin.impact.terms` (same results to round-off);
+    ``specialised`` (True) in 2D, the plane-strain passes of
+    :mod:`~meshless_plugin.impact.passes2d` (about twice as fast) instead of the generic 3x3
+    passes of :mod:`~meshless_plugin.impact.passes3d` (the same terms of
+    :mod:`~meshless_plugin.impact.terms`, same results to round-off; 3D always uses these);
     ``axisymmetric`` (False) 2D axisymmetry about the axis ``r = 0``, with ``x_0 = z`` (axial)
     and ``x_1 = r >= 0`` (radial); requires ``dim = 2`` and the specialised passes.
 
@@ -197,57 +208,41 @@ class TLSPHScheme:
         self.contact = ContactSearch(body, surface, spacing, K, dim, o["contact_stiffness"],
                                      every=o["contact_every"], mass=st.m,
                                      weight=self.r_axis if axisym else None)
-        self.prm = np.array([o["alpha_q"], o["beta_q"], o["alpha_pi"], o["hourglass"],
-                             o["return_order"], float(o["damage"]), float(o["heating"]),
-                             float(o["fracture"]),
-                             float(bool(o["heating"]) and bool(o["av_heating"]))])
+        prm = {"alpha_q": o["alpha_q"], "beta_q": o["beta_q"], "alpha_pi": o["alpha_pi"],
+               "hourglass": o["hourglass"], "order": o["return_order"],
+               "damage": float(o["damage"]), "heating": float(o["heating"]),
+               "fracture": float(o["fracture"]),
+               "av_heating": float(bool(o["heating"]) and bool(o["av_heating"]))}
+        self.prm = np.zeros(len(PRM))  # the parameter vector of the passes, layout PRM
+        for key, i in PRM.items():
+            self.prm[i] = prm[key]
         self.state = st
         self.dt_loc = np.zeros(st.n)
         self.B = np.zeros((st.n, 3, 3))  # P C, formed by the stress pass for the force pass
         self.n_failed = 0
         self._E = self.mtab[st.mat, PARAM_INDEX["E"]]
         self.specialised = bool(o["specialised"])
-        if self.specialised:
-            self.step_pairs = build_step_pairs(self.pairs, st.V0, self._E, dim, o["hourglass"])
-        self._buf = np.zeros((0, st.n, dim + 1))  # per-thread buffers of the half-list pass
+        #: the dimension the passes are compiled for (3: the generic 3x3 passes)
+        self.pass_dim = 2 if self.specialised and dim == 2 else 3
+        self.step_pairs = build_step_pairs(self.pairs, st.V0, self._E, self.pass_dim,
+                                           o["hourglass"])
+        self._buf = np.zeros((0, st.n, self.pass_dim + 1))  # per-thread half-list buffers
         if axisym:
             self._axis_images()
         return st
 
-    # ------------------------------------------------------------------ groups
-    def groups(self) -> list[tuple[str, list[Callable[..., Any]]]]:
-        """Ordered groups of terms; each group is one pass over the particles.
-
-        Returns
-        -------
-        list of (name, [term, ...])
-            ``kinematics`` (2.44)-(2.45); ``constitutive`` (3.28), (3.33), (3.34), (3.38),
-            (3.42)-(3.49), (2.52), (2.58)-(2.62); ``forces`` (2.50), hourglass, contact (3.72).
-        """
-        return [
-            ("kinematics", [terms.deformation_gradient]),
-            ("constitutive", [terms.stress_update]),
-            ("forces", [terms.pair_force, terms.hourglass_force, terms.contact_forces]),
-        ]
-
     def compute_stress(self, dt: float) -> None:
         """Groups ``kinematics`` and ``constitutive`` (one fused parallel pass)."""
-        st, pr = self.state, self.pairs
-        if self.specialised and st.dim == 2:
-            sp = self.step_pairs
-            passes2d.kinematics_and_stress_2d(
-                dt, self.prm, self.mtab, st.mat, sp.indptr, sp.nbr, sp.code, sp.dX, sp.vg,
+        st, pr, sp = self.state, self.pairs, self.step_pairs
+        args = (dt, self.prm, self.mtab, st.mat, sp.indptr, sp.nbr, sp.code, sp.dX, sp.vg,
                 sp.mirrored, pr.C, st.u, st.v, st.F, st.S, st.p, st.e, st.rho, st.rho0,
                 st.eps_p, st.lam_dot, st.omega, st.alpha, st.D, st.failed, st.T, st.d_rate,
                 st.h, st.c, st.q_hg, st.sigma, st.P, self.B, self.dt_loc,
-                numba.get_num_threads(), self.r_axis)
-        else:
-            terms.kinematics_and_stress(
-                dt, st.dim, self.prm, self.mtab, st.mat, pr.indptr, pr.nbr, pr.code, pr.dX,
-                pr.gfac, pr.active, pr.C, st.V0, st.u, st.v, st.F, st.S, st.p, st.e, st.rho,
-                st.rho0, st.eps_p, st.lam_dot, st.omega, st.alpha, st.D, st.failed, st.T,
-                st.d_rate, st.h, st.c, st.q_hg, st.sigma, st.P, self.B, self.dt_loc,
                 numba.get_num_threads())
+        if self.pass_dim == 2:
+            kinematics_and_stress_2d(*args, self.r_axis)
+        else:
+            kinematics_and_stress_3d(*args)
         if st.failed.size:
             nf = int(np.count_nonzero(st.failed))
             if nf > self.n_failed:
@@ -268,40 +263,30 @@ class TLSPHScheme:
         compact pair list of the step loop."""
         st = self.state
         update_corrections(self.pairs, st.V0, st.dim, relative=self.r_axis.size > 0)
-        if self.specialised:
-            self.step_pairs = build_step_pairs(self.pairs, st.V0, self._E, st.dim,
-                                               self.options["hourglass"])
-            if self.r_axis.size:
-                self._axis_images()
-
+        self.step_pairs = build_step_pairs(self.pairs, st.V0, self._E, self.pass_dim,
+                                           self.options["hourglass"])
+        if self.r_axis.size:
+            self._axis_images()
 
     def compute_forces(self, step: int) -> None:
         """Group ``forces``: stress and hourglass pair forces, then contact."""
-        st, pr = self.state, self.pairs
-        if self.specialised:
-            sp = self.step_pairs
-            nt = numba.get_num_threads()
-            if self._buf.shape[0] != nt:
-                self._buf = np.zeros((nt, st.n, st.dim + 1))
-            forces = (passes2d.internal_forces_2d_half if st.dim == 2
-                      else passes3d.internal_forces_3d_half)
-            forces(
-                bool(self.prm[3] > 0.0), sp.half_indptr, sp.half_nbr, sp.half_code, sp.half_dX,
-                sp.half_vvg, sp.half_hgc, sp.mirrored, st.m, st.u, st.v, st.F, self.B,
-                self._buf, st.a, st.q_hg)
-            if self.r_axis.size:  # hoop term -V P_thTh / R e_r of the power V P : dF/dt
-                st.a[:, 1] -= st.P[:, 2, 2] / (st.rho0 * self.r_axis)
-                self._axis_partner_terms()
-        else:
-            terms.internal_forces(st.dim, self.prm, self.mtab, st.mat, pr.indptr, pr.nbr,
-                                  pr.code, pr.dX, pr.w, pr.gfac, pr.active, st.V0, st.m, st.u,
-                                  st.v, st.F, self.B, st.a, st.q_hg, numba.get_num_threads())
+        st, sp = self.state, self.step_pairs
+        nt = numba.get_num_threads()
+        if self._buf.shape[0] != nt:
+            self._buf = np.zeros((nt, st.n, self.pass_dim + 1))
+        forces = internal_forces_2d_half if self.pass_dim == 2 else internal_forces_3d_half
+        forces(bool(self.prm[PRM["hourglass"]] > 0.0), sp.half_indptr, sp.half_nbr, sp.half_code, sp.half_dX,
+               sp.half_vvg, sp.half_hgc, sp.mirrored, st.m, st.u, st.v, st.F, self.B, self._buf,
+               st.a, st.q_hg)
+        if self.r_axis.size:  # hoop term -V P_thTh / R e_r of the power V P : dF/dt
+            st.a[:, 1] -= st.P[:, 2, 2] / (st.rho0 * self.r_axis)
+            self._axis_partner_terms()
         self.contact_energy = 0.0
         c = self.contact
         if c.enabled:
             c.update(st.X, st.u, step)
             if c.ca.size:
-                self.contact_energy = terms.contact_forces(st.dim, c.ca, c.cb, c.d0, c.kc,
+                self.contact_energy = contact_forces(st.dim, c.ca, c.cb, c.d0, c.kc,
                                                            st.u, st.X, st.m, st.a)
 
     def _axis_images(self) -> None:

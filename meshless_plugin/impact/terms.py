@@ -1,15 +1,20 @@
 r"""The physics terms of total-Lagrangian SPH for solids, Eqs. (2.43)-(2.61) and (3.23)-(3.49) of
-[Thesis]_.
+[Thesis]_: every formula of the step loop is written here, once.
 
-Each term is a small inline JIT function with its equation; the scheme fuses the terms of a
-group into one pass over the particles (a gather over the reference pair list, no write races),
-so that the step loop runs two parallel passes and no Python loop over particles:
+Each term is a small inline JIT function with its equation. The passes of
+:mod:`~meshless_plugin.impact.passes2d` and :mod:`~meshless_plugin.impact.passes3d` only loop over
+the particles and the pair list and call these terms with the dimension as a constant, so that
+numba compiles each of them into the loops with the out-of-plane components removed in 2D;
+adding or changing a term is one edit here. The step loop runs two parallel passes and no
+Python loop over particles:
 
-``kinematics``  :func:`deformation_gradient` (2.45) and its rate, density from ``det F`` (2.44)
+``kinematics``   :func:`deformation_gradient` (2.45) and its rate, density from ``det F`` (2.44)
 ``constitutive`` :func:`stress_update`: Jaumann rate (3.33), radial return (3.42)-(3.49),
                  damage (3.34), Mie-Gruneisen (3.28), energy (2.52), heating (3.23),
-                 entropy criterion (3.38), artificial viscosity (2.58)-(2.61), time step (2.62)
-``forces``      :func:`pair_force` (2.50), :func:`hourglass_force` (Ganzenmueller 2015)
+                 entropy criterion (3.38), artificial viscosity (2.58)-(2.61), time step (2.62),
+                 then :func:`corrected_stress` for the force pass
+``forces``       :func:`pair_force`: stress force (2.50) and hourglass control (Ganzenmueller
+                 2015) of one pair; :func:`contact_forces` (3.71)-(3.72)
 
 Notes
 -----
@@ -53,15 +58,15 @@ from .eos import mg_bulk_modulus, mg_coefficients
 from .materials import PARAM_INDEX as _P
 from .strength import jaumann_rotate, return_to_yield
 
-__all__ = ["kinematics_and_stress", "internal_forces", "contact_forces", "PRM",
-           "deformation_gradient", "stress_update", "pair_force", "hourglass_force"]
+__all__ = ["PRM", "pair_signs", "deformation_gradient", "stress_update", "corrected_stress",
+           "particle_fields", "pair_force", "contact_forces"]
 
 # indices into the material table
-_RHO0, _G, _C0, _S1, _S2, _S3 = _P["rho0"], _P["G"], _P["c0"], _P["S1"], _P["S2"], _P["S3"]
+_G, _C0, _S1, _S2, _S3 = _P["G"], _P["c0"], _P["S1"], _P["S2"], _P["S3"]
 _GAM0, _A, _Y0, _EP, _CV = _P["gamma0"], _P["a"], _P["Y0"], _P["Ep"], _P["cv"]
 _B, _BETA, _SSTAR, _ETA0 = _P["B"], _P["beta"], _P["sigma_star"], _P["eta0"]
-_CAL, _EUS, _LW, _LA, _DSTAR, _EMOD = (_P["C_alpha"], _P["eps_u_star"], _P["Lambda_omega"],
-                                       _P["Lambda_alpha"], _P["D_star"], _P["E"])
+_CAL, _EUS, _LW, _LA, _DSTAR = (_P["C_alpha"], _P["eps_u_star"], _P["Lambda_omega"],
+                                _P["Lambda_alpha"], _P["D_star"])
 _OM0 = _P["omega0"]
 
 #: layout of the scheme parameter vector passed to the passes
@@ -100,48 +105,108 @@ def sign_of(code, a):
     return 1.0 - 2.0 * ((code >> a) & 1)
 
 
-@numba.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
-def deformation_gradient(I, indptr, nbr, code, dX, gfac, active, C, V0, u, v, Fu, Fd, Gu, Gv):
-    r"""``F_I = I + sum_J V_J (u_J - u_I) (x) g*_IJ`` (Eq. (2.45)) and
-    ``dF_I/dt = sum_J V_J (v_J - v_I) (x) g*_IJ`` with ``g*_IJ = C_I g_IJ`` (2.36).
+@numba.njit(cache=True, inline="always")
+def pair_signs(dim, code, k, mirrored):
+    """Mirror signs ``diag(S) = (s_0, s_1, s_2)`` of pair ``k``: all 1 for a real partner.
 
-    The sums are taken with the raw gradient and multiplied by ``C_I^T`` once. The thesis writes
-    (2.45) with ``u_I - u_J`` for its gradient sign convention; with ``g_IJ = grad_{X_I}
-    W(X_J - X_I)`` and the consistency (2.38) the sign above reproduces ``F`` exactly for linear
-    displacement fields.
-    """
-    for a in range(3):
-        for b in range(3):
-            Gu[a, b] = 0.0
-            Gv[a, b] = 0.0
-    for k in range(indptr[I], indptr[I + 1]):
-        if active[k] == 0:
-            continue
-        J = nbr[k]
+    ``mirrored`` is False when the scene has no symmetry plane; the signs are then constants
+    and the pair loops unswitch on it."""
+    if mirrored:
         cd = code[k]
-        Vg = V0[J] * gfac[k]
-        d0 = dX[k, 0]
-        d1 = dX[k, 1]
-        d2 = dX[k, 2]
-        for a in range(3):
-            sa = sign_of(cd, a)
-            du = Vg * (sa * u[J, a] - u[I, a])
-            dv = Vg * (sa * v[J, a] - v[I, a])
-            Gu[a, 0] += du * d0
-            Gu[a, 1] += du * d1
-            Gu[a, 2] += du * d2
-            Gv[a, 0] += dv * d0
-            Gv[a, 1] += dv * d1
-            Gv[a, 2] += dv * d2
-    for a in range(3):
-        for b in range(3):
-            fu = 0.0
-            fd = 0.0
-            for c in range(3):
-                fu += Gu[a, c] * C[I, b, c]
-                fd += Gv[a, c] * C[I, b, c]
-            Fu[a, b] = fu + (1.0 if a == b else 0.0)
-            Fd[a, b] = fd
+        return sign_of(cd, 0), sign_of(cd, 1), (sign_of(cd, 2) if dim == 3 else 1.0)
+    return 1.0, 1.0, 1.0
+
+
+@numba.njit(cache=True, inline="always")
+def _row(dim, M, J, a, x0, x1, x2):
+    """``(M_J x)_a``, the third column only in 3D."""
+    r = M[J, a, 0] * x0 + M[J, a, 1] * x1
+    if dim == 3:
+        r += M[J, a, 2] * x2
+    return r
+
+
+@numba.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def deformation_gradient(dim, I, indptr, nbr, code, dX, vg, mirrored, C, u, v, r_axis, Fu, Fd):
+    r"""``F_I = I + sum_J V_J (S u_J - u_I) (x) g*_IJ`` (Eq. (2.45)) and
+    ``dF_I/dt = sum_J V_J (S v_J - v_I) (x) g*_IJ`` with ``g*_IJ = C_I g_IJ`` (2.36), into the
+    3x3 arrays ``Fu`` and ``Fd``.
+
+    ``vg[k] = V_J gfac`` (``V_J g_IJ = vg dX``, :class:`~meshless_plugin.impact.pairs.StepPairs`).
+    The sums are taken with the raw gradient, in scalar accumulators, and multiplied by
+    ``C_I^T`` once. ``dim`` is a constant of the calling pass: in 2D (plane strain) only the
+    in-plane block is summed, ``C`` is block-diagonal and ``F_zz = 1``; in axisymmetry
+    (``r_axis`` holds the reference radii ``R_I``, component 1 is ``r``) the hoop stretch is
+    ``F_thth = r / R = 1 + u_r / R`` with rate ``v_r / R``. The thesis writes (2.45) with
+    ``u_I - u_J`` for its gradient sign convention; with ``g_IJ = grad_{X_I} W(X_J - X_I)`` and
+    the consistency (2.38) the sign above reproduces ``F`` exactly for linear displacement
+    fields.
+    """
+    uI0 = u[I, 0]
+    uI1 = u[I, 1]
+    vI0 = v[I, 0]
+    vI1 = v[I, 1]
+    uI2 = u[I, 2] if dim == 3 else 0.0
+    vI2 = v[I, 2] if dim == 3 else 0.0
+    gu00 = gu01 = gu02 = gu10 = gu11 = gu12 = gu20 = gu21 = gu22 = 0.0
+    gv00 = gv01 = gv02 = gv10 = gv11 = gv12 = gv20 = gv21 = gv22 = 0.0
+    for k in range(indptr[I], indptr[I + 1]):
+        J = nbr[k]
+        w = vg[k]
+        s0, s1, s2 = pair_signs(dim, code, k, mirrored)
+        d0 = w * dX[k, 0]
+        d1 = w * dX[k, 1]
+        du0 = s0 * u[J, 0] - uI0
+        du1 = s1 * u[J, 1] - uI1
+        dv0 = s0 * v[J, 0] - vI0
+        dv1 = s1 * v[J, 1] - vI1
+        gu00 += du0 * d0
+        gu01 += du0 * d1
+        gu10 += du1 * d0
+        gu11 += du1 * d1
+        gv00 += dv0 * d0
+        gv01 += dv0 * d1
+        gv10 += dv1 * d0
+        gv11 += dv1 * d1
+        if dim == 3:
+            d2 = w * dX[k, 2]
+            du2 = s2 * u[J, 2] - uI2
+            dv2 = s2 * v[J, 2] - vI2
+            gu02 += du0 * d2
+            gu12 += du1 * d2
+            gu20 += du2 * d0
+            gu21 += du2 * d1
+            gu22 += du2 * d2
+            gv02 += dv0 * d2
+            gv12 += dv1 * d2
+            gv20 += dv2 * d0
+            gv21 += dv2 * d1
+            gv22 += dv2 * d2
+    # F = I + G C^T
+    Fu[0, 0] = _row(dim, C, I, 0, gu00, gu01, gu02) + 1.0
+    Fu[0, 1] = _row(dim, C, I, 1, gu00, gu01, gu02)
+    Fu[1, 0] = _row(dim, C, I, 0, gu10, gu11, gu12)
+    Fu[1, 1] = _row(dim, C, I, 1, gu10, gu11, gu12) + 1.0
+    Fd[0, 0] = _row(dim, C, I, 0, gv00, gv01, gv02)
+    Fd[0, 1] = _row(dim, C, I, 1, gv00, gv01, gv02)
+    Fd[1, 0] = _row(dim, C, I, 0, gv10, gv11, gv12)
+    Fd[1, 1] = _row(dim, C, I, 1, gv10, gv11, gv12)
+    if dim == 3:
+        Fu[0, 2] = _row(dim, C, I, 2, gu00, gu01, gu02)
+        Fu[1, 2] = _row(dim, C, I, 2, gu10, gu11, gu12)
+        Fu[2, 0] = _row(dim, C, I, 0, gu20, gu21, gu22)
+        Fu[2, 1] = _row(dim, C, I, 1, gu20, gu21, gu22)
+        Fu[2, 2] = _row(dim, C, I, 2, gu20, gu21, gu22) + 1.0
+        Fd[0, 2] = _row(dim, C, I, 2, gv00, gv01, gv02)
+        Fd[1, 2] = _row(dim, C, I, 2, gv10, gv11, gv12)
+        Fd[2, 0] = _row(dim, C, I, 0, gv20, gv21, gv22)
+        Fd[2, 1] = _row(dim, C, I, 1, gv20, gv21, gv22)
+        Fd[2, 2] = _row(dim, C, I, 2, gv20, gv21, gv22)
+    elif r_axis.size:  # hoop stretch F_thth = r / R and its rate v_r / R
+        Fu[2, 2] = 1.0 + uI1 / r_axis[I]
+        Fd[2, 2] = vI1 / r_axis[I]
+    else:  # plane strain
+        Fu[2, 2] = 1.0
 
 
 @numba.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
@@ -314,132 +379,99 @@ def stress_update(I, dt, mp, prm, F_old, F_new, Fd, S, p, e, rho, rho0, eps_p, l
     return hI / (cL + 0.6 * (prm[0] * cL + prm[1] * hI * div))  # Eq. (2.62)
 
 
-@numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
-def kinematics_and_stress(dt, dim, prm, mtab, mat, indptr, nbr, code, dX, gfac, active, C, V0,
-                          u, v, F, S, p, e, rho, rho0, eps_p, lam_dot, omega, alpha, Dent, failed,
-                          T, d_rate, h, c, q_hg, sigma, P, B, dt_loc, nthreads):
-    """Groups ``kinematics`` and ``constitutive``: one parallel pass over the particles.
-
-    Also forms ``B_I = P_I C_I`` for the force pass.
-    """
-    n = u.shape[0]
-    nchunk = 8 * nthreads
-    size = (n + nchunk - 1) // nchunk
-    for ch in numba.prange(nchunk):
-        tmp = np.empty((13, 3, 3))
-        Fu = tmp[8]
-        Fd = tmp[9]
-        F_old = tmp[10]
-        Gu = tmp[11]
-        Gv = tmp[12]
-        for I in range(ch * size, min(n, (ch + 1) * size)):
-            deformation_gradient(I, indptr, nbr, code, dX, gfac, active, C, V0, u, v, Fu, Fd,
-                                 Gu, Gv)
-            for a in range(3):
-                for b in range(3):
-                    F_old[a, b] = F[I, a, b]
-            dt_loc[I] = stress_update(I, dt, mtab[mat[I]], prm, F_old, Fu, Fd, S, p, e, rho,
-                                      rho0, eps_p, lam_dot, omega, alpha, Dent, failed, T, d_rate,
-                                      h, c, q_hg, sigma, P, tmp)
-            for a in range(3):
-                for b in range(3):
-                    F[I, a, b] = Fu[a, b]
-                    acc = 0.0
-                    for k in range(3):
-                        acc += P[I, a, k] * C[I, k, b]
-                    B[I, a, b] = acc
 
 
 @numba.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
-def pair_force(J, k, sv, VV, dX, gfac, B, sg, f):
-    r"""Conservative stress force (2.50) for corrected gradients,
+def corrected_stress(dim, I, P, C, B):
+    """``B_I = P_I C_I`` for the force pass (2.50) (the in-plane block in 2D, where ``C`` is
+    block-diagonal and the out-of-plane entries do not enter the forces)."""
+    for a in range(dim):
+        for b in range(dim):
+            acc = 0.0
+            for k in range(dim):
+                acc += P[I, a, k] * C[I, k, b]
+            B[I, a, b] = acc
 
-    ``f_I = sum_J V_I V_J (P_I g*_IJ - P_J' g*_J'I) = sum_J V_I V_J (B_I + S B_J S) g_IJ``
 
-    with ``B = P C`` and ``P_J' = S P_J S`` (``sv = diag S``). The ``B_I`` part is accumulated as
-    ``sg += V_I V_J g_IJ`` and applied once per particle; the partner part goes into ``f``.
-    """
-    gk = VV * gfac[k]
-    d0 = dX[k, 0]
-    d1 = dX[k, 1]
-    d2 = dX[k, 2]
-    sg[0] += gk * d0
-    sg[1] += gk * d1
-    sg[2] += gk * d2
-    e0 = sv[0] * d0
-    e1 = sv[1] * d1
-    e2 = sv[2] * d2
-    for i in range(3):
-        f[i] += gk * sv[i] * (B[J, i, 0] * e0 + B[J, i, 1] * e1 + B[J, i, 2] * e2)
+@numba.njit(cache=True)
+def particle_fields(dim, I, u, v, F, B):
+    """What the pair force reads of particle ``I``, loaded once per particle: ``u_I``, ``v_I``
+    (3-tuples) and ``F_I``, ``B_I = P_I C_I`` (9-tuples, row-major); in 2D the components out of
+    the plane are 0.
+
+    Not inlined by numba (its array analysis rejects the nested tuples inside ``prange``); LLVM
+    inlines it."""
+    if dim == 3:
+        return ((u[I, 0], u[I, 1], u[I, 2]), (v[I, 0], v[I, 1], v[I, 2]),
+                (F[I, 0, 0], F[I, 0, 1], F[I, 0, 2], F[I, 1, 0], F[I, 1, 1], F[I, 1, 2],
+                 F[I, 2, 0], F[I, 2, 1], F[I, 2, 2]),
+                (B[I, 0, 0], B[I, 0, 1], B[I, 0, 2], B[I, 1, 0], B[I, 1, 1], B[I, 1, 2],
+                 B[I, 2, 0], B[I, 2, 1], B[I, 2, 2]))
+    return ((u[I, 0], u[I, 1], 0.0), (v[I, 0], v[I, 1], 0.0),
+            (F[I, 0, 0], F[I, 0, 1], 0.0, F[I, 1, 0], F[I, 1, 1], 0.0, 0.0, 0.0, 0.0),
+            (B[I, 0, 0], B[I, 0, 1], 0.0, B[I, 1, 0], B[I, 1, 1], 0.0, 0.0, 0.0, 0.0))
 
 
 @numba.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
-def hourglass_force(I, J, k, sv, dX, w, F, u, coef, dx, f):
-    """Ganzenmueller (2015) hourglass pair force on ``I`` (see module notes), into ``f``."""
-    r2 = 0.0
-    R2 = 0.0
-    for a in range(3):
-        dx[a] = dX[k, a] + sv[a] * u[J, a] - u[I, a]
-        r2 += dx[a] * dx[a]
-        R2 += dX[k, a] * dX[k, a]
-    e0 = sv[0] * dX[k, 0]
-    e1 = sv[1] * dX[k, 1]
-    e2 = sv[2] * dX[k, 2]
-    dI = 0.0
-    dJ = 0.0
-    for a in range(3):
-        fi = F[I, a, 0] * dX[k, 0] + F[I, a, 1] * dX[k, 1] + F[I, a, 2] * dX[k, 2]
-        fj = sv[a] * (F[J, a, 0] * e0 + F[J, a, 1] * e1 + F[J, a, 2] * e2)
-        dI += (fi - dx[a]) * dx[a]
-        dJ += (fj - dx[a]) * dx[a]
-    s = -0.5 * coef * w[k] / R2 * (dI + dJ) / r2
-    for a in range(3):
-        f[a] = s * dx[a]
+def pair_force(dim, hourglass, X0, X1, X2, w, hgc, s0, s1, s2, uI, vI, FI, BI, J, u, v, F, B):
+    r"""Force on ``I`` from the partner ``J`` (image ``J'``, mirror ``S = diag(s)``) and the
+    hourglass heating of the pair; returns ``(f_0, f_1, f_2, q)``.
 
+    Stress: the conservative form (2.50) for corrected gradients (see the module notes),
 
-@numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
-def internal_forces(dim, prm, mtab, mat, indptr, nbr, code, dX, w, gfac, active, V0, m, u, v,
-                    F, B, acc, q_hg, nthreads):
-    """Group ``forces``: conservative stress force (2.50) and hourglass control; ``acc = f/m``."""
-    n = u.shape[0]
-    ahg = prm[3]
-    nchunk = 8 * nthreads
-    size = (n + nchunk - 1) // nchunk
-    for ch in numba.prange(nchunk):
-        f = np.zeros(3)
-        fh = np.zeros(3)
-        dxs = np.zeros(3)
-        sg = np.zeros(3)
-        sv = np.ones(3)
-        for I in range(ch * size, min(n, (ch + 1) * size)):
-            for a in range(3):
-                f[a] = 0.0
-                sg[a] = 0.0
-            qh = 0.0
-            VI = V0[I]
-            EI = mtab[mat[I], _EMOD]
-            for k in range(indptr[I], indptr[I + 1]):
-                if active[k] == 0:
-                    continue
-                J = nbr[k]
-                cd = code[k]
-                VV = VI * V0[J]
-                for a in range(3):
-                    sv[a] = sign_of(cd, a)
-                pair_force(J, k, sv, VV, dX, gfac, B, sg, f)
-                if ahg > 0.0:
-                    coef = ahg * VV * 0.5 * (EI + mtab[mat[J], _EMOD])
-                    hourglass_force(I, J, k, sv, dX, w, F, u, coef, dxs, fh)
-                    for a in range(3):
-                        f[a] += fh[a]
-                        qh -= 0.5 * fh[a] * (v[I, a] - sv[a] * v[J, a])
-            mI = m[I]
-            for a in range(3):
-                acc_a = f[a]
-                for b in range(3):
-                    acc_a += B[I, a, b] * sg[b]
-                acc[I, a] = acc_a / mI if a < dim else 0.0
-            q_hg[I] = qh / mI
+    ``f_IJ = V_I V_J (P_I g*_IJ - P_J' g*_J'I) = V_I V_J (B_I + S B_J S) g_IJ``
+
+    with ``B = P C``, ``P_J' = S P_J S``, ``X = X_J' - X_I`` and ``w = V_I V_J gfac`` (so
+    ``V_I V_J g_IJ = w X``). Hourglass (``hourglass`` true): the Ganzenmueller (2015) force of
+    the module notes with the pair coefficient ``hgc = -alpha_hg V_I V_J (E_I + E_J) W_IJ /
+    (4 |X|^2)`` (``StepPairs.half_hgc``), and its work ``q = -f^hg . (v_I - S v_J) / 2``, half
+    of it to each particle. The pair force on ``J`` is ``-S f_IJ`` (antisymmetry).
+
+    ``uI, vI, FI, BI`` are :func:`particle_fields`; ``dim`` is a constant of the calling pass
+    (in 2D the third components are 0 and the arrays are not read there).
+    """
+    g0 = w * X0
+    g1 = w * X1
+    g2 = w * X2
+    e0 = s0 * g0
+    e1 = s1 * g1
+    e2 = s2 * g2
+    p0 = BI[0] * g0 + BI[1] * g1 + BI[2] * g2 + s0 * _row(dim, B, J, 0, e0, e1, e2)
+    p1 = BI[3] * g0 + BI[4] * g1 + BI[5] * g2 + s1 * _row(dim, B, J, 1, e0, e1, e2)
+    p2 = 0.0
+    if dim == 3:
+        p2 = BI[6] * g0 + BI[7] * g1 + BI[8] * g2 + s2 * _row(dim, B, J, 2, e0, e1, e2)
+    q = 0.0
+    if hourglass:
+        dx0 = X0 + s0 * u[J, 0] - uI[0]
+        dx1 = X1 + s1 * u[J, 1] - uI[1]
+        dx2 = 0.0
+        if dim == 3:
+            dx2 = X2 + s2 * u[J, 2] - uI[2]
+        r2 = dx0 * dx0 + dx1 * dx1 + dx2 * dx2
+        E0 = s0 * X0
+        E1 = s1 * X1
+        E2 = s2 * X2
+        # delta_IJ + delta_JI times |x_IJ|: (F_I X - x) . x + (S F_J S X - x) . x
+        dd = ((FI[0] * X0 + FI[1] * X1 + FI[2] * X2 - dx0) * dx0
+              + (FI[3] * X0 + FI[4] * X1 + FI[5] * X2 - dx1) * dx1
+              + (s0 * _row(dim, F, J, 0, E0, E1, E2) - dx0) * dx0
+              + (s1 * _row(dim, F, J, 1, E0, E1, E2) - dx1) * dx1)
+        if dim == 3:
+            dd += ((FI[6] * X0 + FI[7] * X1 + FI[8] * X2 - dx2) * dx2
+                   + (s2 * _row(dim, F, J, 2, E0, E1, E2) - dx2) * dx2)
+        sc = hgc * dd / r2
+        h0 = sc * dx0
+        h1 = sc * dx1
+        h2 = sc * dx2
+        p0 += h0
+        p1 += h1
+        p2 += h2
+        q = -0.5 * (h0 * (vI[0] - s0 * v[J, 0]) + h1 * (vI[1] - s1 * v[J, 1]))
+        if dim == 3:
+            q -= 0.5 * h2 * (vI[2] - s2 * v[J, 2])
+    return p0, p1, p2, q
+
 
 
 @numba.njit(cache=True)

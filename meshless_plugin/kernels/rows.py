@@ -138,7 +138,8 @@ def row_gradients(I, x, V, h, indptr, indices, kid, sigma, gdef, dx, r, w, g, wa
                 gnu2 += g[k, 2] * V[J]
     if gdef == GRAD_STANDARD:
         return n
-    nu += sigma / (hi if dim == 1 else (hi * hi if dim == 2 else hi * hi * hi)) * kernel_w(kid, dim, 0.0) * V[I]  # self term of the Shepard sum (2.29)
+    # self term of the Shepard sum (2.29)
+    nu += sigma / (hi if dim == 1 else (hi * hi if dim == 2 else hi * hi * hi)) * kernel_w(kid, dim, 0.0) * V[I]
     if gdef == GRAD_NORMALIZED_FULL:  # Eq. (2.32)
         for k in range(n):
             for c in range(dim):

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..kernels import rows as _rows
 from ..cloud.neighbours import gather_row, row_search_workspace
+from ..kernels import rows as _rows
 from ..kernels.splines import kernel_dw_over_z
 
 BROOKSHAW, BROOKSHAW_CORRECTED, SCHWAIGER, MSPH = 0, 1, 2, 3
@@ -61,26 +61,6 @@ def _definite(G, rtol, ref=None):
     if _rows.is_well_conditioned_spd(G, rtol):
         return True
     return _rows.is_well_conditioned_spd(-G, rtol)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _rel_det(G, ref):
-    """|det G| relative to (tr|ref| / n)^n: ~0 where G is (numerically) singular."""
-    d = G.shape[0]
-    tr = 0.0
-    for p in range(d):
-        tr += abs(ref[p, p])
-    if tr == 0.0:
-        return 0.0
-    if d == 1:
-        det = G[0, 0]
-    elif d == 2:
-        det = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
-    else:
-        det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
-               - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
-               + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
-    return abs(det) / (tr / d) ** d
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")

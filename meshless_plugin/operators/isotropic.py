@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -200,7 +199,6 @@ def assemble_isotropic(
     k = get_kernel(kernel)
     gdef = gradient_id(gradient)
     sid, mean, _ = ISOTROPIC_SCHEMES[scheme]
-    comm = cloud.comm
     m = np.broadcast_to(np.asarray(mobility, dtype=np.float64), (cloud.n_local,)).copy()
     check_mobility(cloud, m)
     t0 = time.perf_counter()
