@@ -78,6 +78,8 @@ def test_every_method_has_a_finite_error_where_u_crosses_zero():
             raw["solver"] = {}
         e = run_scene(parse_scene(raw), MPI.COMM_WORLD).record["error"]
         assert np.isfinite(e["l2_rel"]) and 0 < e["l2_rel"] < 1e-2, (scheme, e)
+        if scheme.startswith("fem"):  # and its natural continuous norm (Q1 is superconvergent at the
+            assert 1 < e["l2_rel_fem"] / e["l2_rel"] < 10, e  # nodes: measured 5.2 times the nodal norm)
         assert e["l2_rel_4_81"] is None, (scheme, e)
         errs[scheme] = e["l2_rel"]
     # all second order, at about equal h: nodal methods within a factor of 4 of each other, the

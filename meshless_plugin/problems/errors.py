@@ -17,7 +17,8 @@ The measures, each with its own name (no norm is ever switched silently):
   record key ``l2``; :func:`l2_error` is the same on a point cloud;
 * :func:`max_abs` -- ``max |e|``, record key ``max_abs``; :func:`max_relative` -- ``max |e / u|``,
   the "maximum relative error" of Fig. 4.13 (``None`` where ``|u|`` comes near zero), key ``max_rel``;
-* :func:`continuous_l2_error` -- FEM's natural norm ``||u_h - u||_{L2(Omega)}`` (dolfinx).
+* :func:`continuous_l2_error` -- FEM's natural norm ``||u_h - u||_{L2(Omega)}`` (dolfinx), and
+  :func:`continuous_relative_l2` relative to ``||u||_{L2(Omega)}``, record key ``l2_rel_fem`` (FEM runs).
 
 :func:`error_record` gives the record's ``error`` table from these, :func:`difference_record` the
 table of a solution against a reference solution (SPE10 against TPFA).
@@ -32,7 +33,8 @@ import numpy.typing as npt
 from mpi4py import MPI
 
 __all__ = ["ZERO_TOL", "weighted_norm", "rms", "relative_l2", "pointwise_relative_l2", "max_abs",
-           "max_relative", "error_record", "difference_record", "l2_error", "lumped_mass", "continuous_l2_error"]
+           "max_relative", "error_record", "difference_record", "l2_error", "lumped_mass", "continuous_l2_error",
+           "continuous_relative_l2"]
 
 #: (4.81) is reported only where ``min |u| > ZERO_TOL * max |u|`` over the error points: "well away from
 #: zero" (every shipped scene with an exact solution that the thesis measures with (4.81) has
@@ -199,6 +201,17 @@ def lumped_mass(V: Any) -> npt.NDArray[np.float64]:
     out = np.array(b.getArray(readonly=True), copy=True)[: V.dofmap.index_map.size_local]
     b.destroy()
     return out
+
+
+def continuous_relative_l2(uh: Any, exact: Any, degree_raise: int = 3) -> float:
+    """``||u_h - u||_{L2(Omega)} / ||u||_{L2(Omega)}`` of a dolfinx Function (record key ``l2_rel_fem``)."""
+    import dolfinx.fem as fem
+
+    zero = fem.Function(uh.function_space)
+    den = continuous_l2_error(zero, exact, degree_raise)
+    if not den > 0:
+        raise ValueError("relative L2 error: the exact solution is zero on the whole domain")
+    return continuous_l2_error(uh, exact, degree_raise) / den
 
 
 def continuous_l2_error(uh: Any, exact: Any, degree_raise: int = 3) -> float:

@@ -17,7 +17,7 @@ import numpy as np
 from mpi4py import MPI
 
 from .build import SceneResult, boundary_functions, exact_solution_of, finish_record, gmsh_mesh
-from .errors import error_record, lumped_mass
+from .errors import continuous_relative_l2, error_record, lumped_mass
 from .permeability import cell_array, is_cellwise
 from .scene import SIDES, Scene, SceneError
 
@@ -215,8 +215,11 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
                           / grid.num_cells)
             return _finish(rec, comm, scene, exact, res.cell_centres, res.cell_values, vol, t_start, cells=cells)
         w, keep = _fem_unknowns(res, scene)
-        return _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
-                       measured_at="non-Dirichlet", cells=cells)
+        out = _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
+                      measured_at="non-Dirichlet", cells=cells)
+        if exact is not None:  # FEM's natural norm too (after the timers: not the method's cost)
+            rec["error"]["l2_rel_fem"] = continuous_relative_l2(res.u, exact.u)
+        return out
     raise SceneError(f"[method] scheme = {scheme!r} is not a reference method")  # pragma: no cover
 
 
@@ -267,5 +270,8 @@ def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> SceneResult:
     rec["solver"] = {"iterations": int(res.iterations), "converged": res.converged_reason > 0,
                      "reason": str(res.converged_reason)}
     w, keep = _fem_unknowns(res, scene, all_boundary=True)
-    return _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
-                   measured_at="non-Dirichlet", cells=(res.cell_ids, res.cell_values))
+    out = _finish(rec, comm, scene, exact, res.dof_coordinates, res.dof_values, w, t_start, keep,
+                  measured_at="non-Dirichlet", cells=(res.cell_ids, res.cell_values))
+    if exact is not None:
+        rec["error"]["l2_rel_fem"] = continuous_relative_l2(res.u, exact.u)
+    return out
