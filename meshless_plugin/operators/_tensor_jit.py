@@ -494,36 +494,49 @@ def _grown(a, used, need):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def product_rows(n_owned, dim, rstart, ip, cols, vals, g_vals, scheme_row, loc, h_ip, h_cols, h_vals, mark,
+def _byte_bits():
+    """For every byte value: the number of set bits and their positions (ascending)."""
+    cnt = np.zeros(256, np.int64)
+    pos = np.zeros((256, 8), np.int64)
+    for b in range(256):
+        for t in range(8):
+            if (b >> t) & 1:
+                pos[b, cnt[b]] = t
+                cnt[b] += 1
+    return cnt, pos
+
+
+@numba.njit(cache=True, error_model="numpy")
+def product_rows(n_owned, dim, rstart, ip, cols, vals, g_vals, scheme_row, loc, h_ip, h_cols, h_vals, bits,
                  acc, cols_d, vals_d, cols_o, vals_o):
     """``A - D H`` as split CSR rows (diagonal block: owned columns ``rstart .. rstart + n_owned - 1`` in
     local numbering; off-diagonal block in global numbering; each row sorted), in one pass.
 
     The pattern of row I is the union of the H rows of its entries J, on every row (boundary rows keep
     it as stored zeros, as PETSc's symbolic product did); ``D[I, (J, a)]`` = ``g_vals`` of row I's
-    entry J on scheme rows, zero on the others. ``mark`` and ``acc`` (n_global) are workspaces, ``mark``
-    holding values below 0. ``cols_d, vals_d, cols_o, vals_o`` are first guesses of the output arrays
-    (grown when full). Returns ``(ind_d, cols_d, vals_d, ind_o, cols_o, vals_o)`` trimmed to size."""
+    entry J on scheme rows, zero on the others. Workspaces: ``acc`` (n_global) and the bit set ``bits``
+    (n_global // 32 + 1 zeros, 32 columns a word; left zero): a row's columns are read off it in
+    ascending order, so no sort is needed. ``cols_d, vals_d, cols_o, vals_o`` are first guesses of the
+    output arrays (grown when full). Returns ``(ind_d, cols_d, vals_d, ind_o, cols_o, vals_o)``
+    trimmed to size."""
+    bcnt, bpos = _byte_bits()
     ind_d = np.zeros(n_owned + 1, cols_d.dtype)
     ind_o = np.zeros(n_owned + 1, cols_o.dtype)
-    maxrow = 0
-    for I in range(n_owned):
-        tot = 0
-        for kk in range(ip[I], ip[I + 1]):
-            J = loc[kk]
-            tot += h_ip[J + 1] - h_ip[J]
-        maxrow = max(maxrow, tot)
-    buf = np.zeros(maxrow, np.int64)
     nd = 0
     no = 0
     for I in range(n_owned):
-        stamp = I
-        nb = 0
         sch = scheme_row[I]
+        cmin = 1 << 62
+        cmax = -1
+        nb = 0
         for kk in range(ip[I], ip[I + 1]):
             J = loc[kk]
             m0 = h_ip[J]
             m1 = h_ip[J + 1]
+            if m1 == m0:
+                continue
+            cmin = min(cmin, h_cols[m0])  # H rows are sorted
+            cmax = max(cmax, h_cols[m1 - 1])
             if sch and dim == 3:
                 d0 = g_vals[3 * kk]
                 d1 = g_vals[3 * kk + 1]
@@ -531,57 +544,67 @@ def product_rows(n_owned, dim, rstart, ip, cols, vals, g_vals, scheme_row, loc, 
                 for m in range(m0, m1):
                     c = h_cols[m]
                     v = d0 * h_vals[3 * m] + d1 * h_vals[3 * m + 1] + d2 * h_vals[3 * m + 2]
-                    if mark[c] != stamp:
-                        mark[c] = stamp
-                        buf[nb] = c
-                        nb += 1
-                        acc[c] = v
-                    else:
+                    w = c >> 5
+                    bit = 1 << (c & 31)
+                    if bits[w] & bit:
                         acc[c] += v
+                    else:
+                        bits[w] |= bit
+                        acc[c] = v
+                        nb += 1
             elif sch and dim == 2:
                 d0 = g_vals[2 * kk]
                 d1 = g_vals[2 * kk + 1]
                 for m in range(m0, m1):
                     c = h_cols[m]
                     v = d0 * h_vals[2 * m] + d1 * h_vals[2 * m + 1]
-                    if mark[c] != stamp:
-                        mark[c] = stamp
-                        buf[nb] = c
-                        nb += 1
-                        acc[c] = v
-                    else:
+                    w = c >> 5
+                    bit = 1 << (c & 31)
+                    if bits[w] & bit:
                         acc[c] += v
+                    else:
+                        bits[w] |= bit
+                        acc[c] = v
+                        nb += 1
             else:  # 1D scheme rows, or a boundary row (pattern only: D is zero there)
                 d0 = g_vals[kk] if sch else 0.0
                 for m in range(m0, m1):
                     c = h_cols[m]
                     v = d0 * h_vals[m * dim]
-                    if mark[c] != stamp:
-                        mark[c] = stamp
-                        buf[nb] = c
-                        nb += 1
-                        acc[c] = v
-                    else:
+                    w = c >> 5
+                    bit = 1 << (c & 31)
+                    if bits[w] & bit:
                         acc[c] += v
-        for t in range(nb):  # A - D H, as MatAXPY(A, -1, DH) summed it
-            acc[buf[t]] = -acc[buf[t]]
+                    else:
+                        bits[w] |= bit
+                        acc[c] = v
+                        nb += 1
+        # A - D H, as MatAXPY(A, -1, DH) summed it (y + (-x), and -x off A's pattern); acc keeps the
+        # negative, written out negated below (exact: rounding is symmetric in the sign)
         for kk in range(ip[I], ip[I + 1]):
-            acc[cols[kk]] = vals[kk] + acc[cols[kk]]
-        srt = np.sort(buf[:nb])
+            acc[cols[kk]] = -(vals[kk] - acc[cols[kk]])
         cols_d = _grown(cols_d, nd, nd + nb)
         vals_d = _grown(vals_d, nd, nd + nb)
         cols_o = _grown(cols_o, no, no + nb)
         vals_o = _grown(vals_o, no, no + nb)
-        for t in range(nb):
-            c = srt[t]
-            if rstart <= c < rstart + n_owned:
-                cols_d[nd] = c - rstart
-                vals_d[nd] = acc[c]
-                nd += 1
-            else:
-                cols_o[no] = c
-                vals_o[no] = acc[c]
-                no += 1
+        if cmax >= 0:
+            for w in range(cmin >> 5, (cmax >> 5) + 1):
+                word = bits[w]
+                if word == 0:
+                    continue
+                bits[w] = 0
+                for k in range(4):
+                    b = (word >> (8 * k)) & 255
+                    for t in range(bcnt[b]):
+                        c = 32 * w + 8 * k + bpos[b, t]
+                        if rstart <= c < rstart + n_owned:
+                            cols_d[nd] = c - rstart
+                            vals_d[nd] = -acc[c]
+                            nd += 1
+                        else:
+                            cols_o[no] = c
+                            vals_o[no] = -acc[c]
+                            no += 1
         ind_d[I + 1] = nd
         ind_o[I + 1] = no
     return ind_d, cols_d[:nd], vals_d[:nd], ind_o, cols_o[:no], vals_o[:no]

@@ -225,7 +225,7 @@ def _with_off_diagonal_part(cloud, neighbours, ip, cols, vals, gvals, Ko, kind) 
     h_ip, h_cols, h_vals, hrow = _rows_with_ghosts(cloud, ip, cols, hv)
     if hrow is not None:
         loc = hrow[loc]
-    mark = np.full(N, -1, np.int64)
+    bits = np.zeros(N // 32 + 1, np.int64)
     acc = np.empty(N)
     # first guess of the two-ring's size: 6 times the one-ring's (about 5.5 on 3D lattices)
     own = (cols >= rstart) & (cols < rstart + n)
@@ -233,7 +233,7 @@ def _with_off_diagonal_part(cloud, neighbours, ip, cols, vals, gvals, Ko, kind) 
     cap_o = 6 * int(len(cols) - own.sum()) + 16
     it = PETSc.IntType
     ind_d, cols_d, vals_d, ind_o, cols_o, vals_o = jit.product_rows(
-        n, dim, rstart, ip, cols, vals, gvals, kind == 0, loc, h_ip, h_cols, h_vals, mark, acc,
+        n, dim, rstart, ip, cols, vals, gvals, kind == 0, loc, h_ip, h_cols, h_vals, bits, acc,
         np.empty(cap_d, it), np.empty(cap_d), np.empty(cap_o, it), np.empty(cap_o))
     return SplitCSR(ind_d, cols_d, vals_d, ind_o, cols_o, vals_o)
 
