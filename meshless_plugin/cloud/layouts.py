@@ -235,7 +235,8 @@ def create_cell_cloud(
                 xc = b[:, 0] + (ijk[on] + 0.5) * sp
                 xc[:, a] = b[a, hi]
                 parts_x.append(xc)
-                parts_tag.append(np.full(len(xc), side_bit(("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")[2 * a + hi])))
+                side = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")[2 * a + hi]
+                parts_tag.append(np.full(len(xc), side_bit(side)))
                 nn = np.zeros((len(xc), dim))
                 nn[:, a] = 1.0 if hi else -1.0
                 parts_nrm.append(nn)

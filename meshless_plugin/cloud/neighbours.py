@@ -7,7 +7,7 @@ put in CSR form by a JIT-compiled counting sort (``method="kdtree"``), or a JIT-
 builds the CSR directly (``method="cells"``, the default). Measured on 1e6 particles of a 2D lattice
 with f = 1.2 (21 neighbours each), one core: cKDTree (tree 0.54 s + ``sparse_distance_matrix``
 3.5 s + CSR 0.6 s) against the cell list (see ``comparisons/isotropic/assembly_benchmark.py`` and
-docs/assembly_benchmark.md for the current figures).
+docs/reports/assembly_benchmark.md for the current figures).
 """
 
 from __future__ import annotations

@@ -314,7 +314,6 @@ def create_distorted_grid(
     """
     b, sh = _check_box_shape(box, shape)
     nodes = _lattice(b, sh)
-    dim = len(sh)
     d = float(distortion)
     h = (b[:, 1] - b[:, 0]) / np.asarray(sh)
     if kind == "random":
