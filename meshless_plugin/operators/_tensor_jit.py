@@ -99,23 +99,24 @@ def _row_geometry(n, dx, r, g, pp, qq, dg, rr, bq, E2, ecc, DD):
     ``ecc_c = dx_c^2 / r^2`` and the products ``DD_(m, k) = dx_pm dx_qm dx_pk dx_qk`` (m <= k)."""
     dim = dx.shape[1]
     ns = pp.shape[0]
+    Dm = np.empty(ns)
     for j in range(n):
         rj = r[j] * r[j]
         rr[j] = rj
+        inv = 1.0 / rj
         b = 0.0
         for c in range(dim):
             b += dx[j, c] * g[j, c]
-        bq[j] = b / rj
+        bq[j] = b * inv
         for m in range(ns):
-            e = dx[j, pp[m]] * dx[j, qq[m]] / rj
-            E2[j, m] = e if pp[m] == qq[m] else 2.0 * e
+            Dm[m] = dx[j, pp[m]] * dx[j, qq[m]]
+            E2[j, m] = Dm[m] * inv if pp[m] == qq[m] else 2.0 * (Dm[m] * inv)
         for c in range(dim):
-            ecc[j, c] = dx[j, c] * dx[j, c] / rj
+            ecc[j, c] = Dm[dg[c]] * inv
         t = 0
         for m in range(ns):
-            dm = dx[j, pp[m]] * dx[j, qq[m]]
             for k in range(m, ns):
-                DD[j, t] = dm * (dx[j, pp[k]] * dx[j, qq[k]])
+                DD[j, t] = Dm[m] * Dm[k]
                 t += 1
 
 
@@ -125,11 +126,15 @@ def _shape_factors(n, E2, ecc, pp, qq, P, z):
     neighbour is ``sum_c Md_c z_(j, c)``."""
     dim = P.shape[0]
     ns = pp.shape[0]
+    Pv = np.empty((dim, ns))
+    for c in range(dim):
+        for m in range(ns):
+            Pv[c, m] = P[c, pp[m], qq[m]]
     for j in range(n):
         for c in range(dim):
             ep = 0.0
             for m in range(ns):
-                ep += E2[j, m] * P[c, pp[m], qq[m]]
+                ep += E2[j, m] * Pv[c, m]
             z[j, c] = ecc[j, c] * ep
 
 
