@@ -19,6 +19,8 @@ from .base import (
     coordinates_from_function_space,
     get_appctx,
     get_coordinates,
+    python_pc_error,
+    python_pc_errors,
     set_appctx,
     set_coordinates,
 )
@@ -73,6 +75,8 @@ __all__ = [
     "partition_graph",
     "partition_points",
     "physics_vectors",
+    "python_pc_error",
+    "python_pc_errors",
     "quasi_impes_pressure_matrix",
     "restriction_smoothed_basis",
     "set_appctx",

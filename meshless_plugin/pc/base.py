@@ -15,7 +15,10 @@ destroyed one.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import re
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -33,6 +36,8 @@ __all__ = [
     "get_appctx",
     "get_coordinates",
     "options_prefix",
+    "python_pc_error",
+    "python_pc_errors",
     "set_appctx",
     "set_coordinates",
 ]
@@ -94,6 +99,61 @@ def coordinates_from_function_space(V: Any) -> npt.NDArray[np.float64]:
     nloc = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
     gdim = V.mesh.geometry.dim
     return np.ascontiguousarray(V.tabulate_dof_coordinates()[:nloc, :gdim])
+
+
+def python_pc_error(exc: BaseException) -> BaseException:
+    """The Python exception behind a ``PETSc.Error`` raised through a Python PC (or ``exc`` itself).
+
+    petsc4py (3.22) turns an exception raised inside a Python PC's ``setUp``/``apply`` into PETSc's
+    error code -1 and chains the original as ``__cause__`` of the ``PETSc.Error`` seen by the caller
+    (one link per nested PETSc call); this follows the chain to the first exception that is not a
+    ``PETSc.Error``.
+    """
+    seen = set()
+    e: BaseException | None = exc
+    while isinstance(e, PETSc.Error) and id(e) not in seen:
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return e if e is not None else exc
+
+
+@contextlib.contextmanager
+def python_pc_errors() -> Iterator[None]:
+    """Re-raise, as itself, a Python exception raised inside a Python PC during the block.
+
+    ``with python_pc_errors(): ksp.solve(b, x)`` raises e.g. the ``ValueError`` "MultiscalePC needs
+    the fine-point coordinates ..." instead of ``PETSc.Error: error code -1``; PETSc's call stack is
+    kept as a note of the exception. A PETSc error without a Python cause is re-raised unchanged.
+    Errors raised with :func:`~meshless_plugin._parallel.raise_collectively` (every check of our
+    PCs) are raised on every rank, so the block fails collectively.
+
+    Examples
+    --------
+    >>> class Fails:
+    ...     def setUp(self, pc):
+    ...         raise RuntimeError("own message")
+    >>> A = PETSc.Mat().createAIJ([1, 1], comm=PETSc.COMM_SELF)
+    >>> A.setUp().assemble()
+    >>> pc = PETSc.PC().create(PETSc.COMM_SELF)
+    >>> pc.setOperators(A); pc.setType("python"); pc.setPythonContext(Fails())
+    >>> try:
+    ...     with python_pc_errors():
+    ...         pc.setUp()
+    ... except RuntimeError as e:
+    ...     print(e)
+    own message
+    >>> _ = pc.destroy(), A.destroy()
+    """
+    try:
+        yield
+    except PETSc.Error as exc:
+        cause = python_pc_error(exc)
+        if cause is exc:
+            raise
+        stack = str(exc).strip().splitlines()
+        cause.add_note("raised inside a Python PC; PETSc's stack: " + " <- ".join(
+            re.sub(r"^\[\d+\]\s*", "", line.split(" at ")[0]).strip() for line in stack[1:]))
+        raise cause.with_traceback(cause.__traceback__) from None
 
 
 def options_prefix(pc: PETSc.PC, suffix: str) -> str:

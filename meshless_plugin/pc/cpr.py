@@ -8,11 +8,20 @@ For the block system (5.1) ``[[A_pp, A_ps], [A_sp, A_ss]]`` the quasi-IMPES redu
 
 with ``(A*_pp)^{-1}`` approximated by any PC (hypre, :class:`~meshless_plugin.pc.MultiscalePC`,
 :class:`~meshless_plugin.pc.DeflationPC`, ...) and ``M_2`` ILU(0).
+
+Cells and ranks
+---------------
+Cell ``k`` is the ``k``-th entry of the pressure index set and the ``k``-th entry of the secondary one
+(global positions, ranks in order). The pressure system lives on the ranks that own the pressure rows;
+a cell's secondary unknown may be owned by another rank (an odd per-rank split of an interlaced
+system, or contiguous ordering on more than one rank): the cell's secondary row and value are fetched
+through a PETSc scatter, so both cases work on any number of ranks.
 """
 
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 from petsc4py import PETSc
@@ -22,56 +31,127 @@ from .base import PCBase, set_appctx
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["CPRPC", "field_index_sets", "quasi_impes_pressure_matrix"]
+__all__ = ["CELL_DATA", "CPRPC", "check_fields", "field_index_sets", "quasi_impes_pressure_matrix"]
+
+#: application data handed on, cell by cell, to a Python pressure-stage PC
+CELL_DATA = ("coordinates", "labels", "coefficient")
+
+_FIX = ("pass fields=(is_p, is_s) (PETSc index sets of owned rows, one pressure and one secondary "
+        "unknown per cell) or choose -cpr_ordering interlaced|contiguous with -cpr_block_size 2")
 
 
 def field_index_sets(A: PETSc.Mat, ordering: str = "interlaced", block_size: int = 2) -> tuple[PETSc.IS, PETSc.IS]:
-    """Index sets of the pressure and the other unknowns of the owned rows.
+    """Index sets of the owned pressure and secondary rows of ``A``.
 
-    ``interlaced``: ``block_size`` unknowns per cell, pressure first; ``contiguous``: all pressures
-    first (the first ``N / 2`` rows), then the rest.
+    ``interlaced``: ``block_size`` (= 2) unknowns per cell, pressure first; ``contiguous``: all
+    pressures first (the first ``N / 2`` rows), then the rest. A rank may own the pressure of a cell
+    whose secondary unknown is on another rank (odd per-rank splits, contiguous ordering in parallel).
+    Refuses, on every rank, a block size other than 2, an odd global size and a matrix block size
+    that contradicts ``block_size``.
     """
-    r0, r1 = A.getOwnershipRange()
+    comm = A.getComm().tompi4py()
     N = A.getSize()[0]
+    msg = None
+    if ordering not in ("interlaced", "contiguous"):
+        msg = f"unknown CPR ordering {ordering!r}: use -cpr_ordering interlaced or contiguous"
+    elif block_size != 2:
+        msg = (f"CPR block size {block_size}: the quasi-IMPES weights (5.3) need one pressure and one "
+               f"secondary unknown per cell, use -cpr_block_size 2 (or pass fields=(is_p, is_s))")
+    elif A.getBlockSize() not in (1, block_size):
+        msg = (f"the matrix has block size {A.getBlockSize()} but -cpr_block_size is {block_size}: "
+               f"{_FIX}")
+    elif N % 2:
+        msg = f"a CPR system has 2 unknowns per cell, this one has an odd number of rows ({N}): {_FIX}"
+    raise_collectively(comm, msg)
+    r0, r1 = A.getOwnershipRange()
     rows = np.arange(r0, r1, dtype=PETSc.IntType)
-    if ordering == "interlaced":
-        is_p = rows[rows % block_size == 0]
-    elif ordering == "contiguous":
-        is_p = rows[rows < N // 2]
-    else:
-        raise ValueError(f"unknown CPR ordering {ordering!r}: use interlaced or contiguous")
-    is_s = np.setdiff1d(rows, is_p).astype(PETSc.IntType)
-    comm = A.getComm()
-    return PETSc.IS().createGeneral(is_p, comm=comm), PETSc.IS().createGeneral(is_s, comm=comm)
+    is_p = rows[rows % 2 == 0] if ordering == "interlaced" else rows[rows < N // 2]
+    is_s = rows[rows % 2 == 1] if ordering == "interlaced" else rows[rows >= N // 2]
+    c = A.getComm()
+    return PETSc.IS().createGeneral(is_p, comm=c), PETSc.IS().createGeneral(is_s, comm=c)
+
+
+def check_fields(A: PETSc.Mat, is_p: PETSc.IS, is_s: PETSc.IS) -> None:
+    """Refuse (on every rank, with the fix named) index sets that cannot be the two CPR fields.
+
+    Both must hold rows owned by this rank (``getSubVector`` works on owned entries), be disjoint,
+    and have the same global size (one secondary unknown per pressure unknown: block size 2).
+    """
+    comm = A.getComm().tompi4py()
+    r0, r1 = A.getOwnershipRange()
+    p, s = is_p.getIndices(), is_s.getIndices()
+    msg = None
+    if is_p.getSize() != is_s.getSize():
+        msg = (f"CPR fields: {is_p.getSize()} pressure but {is_s.getSize()} secondary unknowns; the "
+               f"quasi-IMPES weights (5.3) need exactly one secondary unknown per cell (block size 2): {_FIX}")
+    elif p.size and (p.min() < r0 or p.max() >= r1) or s.size and (s.min() < r0 or s.max() >= r1):
+        msg = (f"CPR fields hold rows that this rank does not own (owned: [{r0}, {r1})): build each "
+               f"index set from the owned rows, e.g. from A.getOwnershipRange()")
+    elif np.intersect1d(p, s).size:
+        msg = "CPR fields overlap: a row is both a pressure and a secondary unknown"
+    raise_collectively(comm, msg)
+
+
+def _cell_scatter(vs: PETSc.Vec, vp: PETSc.Vec) -> PETSc.Scatter:
+    """Scatter from a vector in the secondary layout to one in the pressure layout, cell ``k`` to cell ``k``."""
+    comm = vp.getComm().tompi4py()
+    n = vp.getLocalSize()
+    start = comm.exscan(n) or 0
+    ix = PETSc.IS().createStride(n, first=start, step=1, comm=PETSc.COMM_SELF)
+    sc = PETSc.Scatter().create(vs, ix, vp, None)
+    ix.destroy()
+    return sc
+
+
+def _secondary_of_cells(is_p: PETSc.IS, is_s: PETSc.IS, comm: PETSc.Comm) -> PETSc.IS:
+    """Global rows of the secondary unknowns of the cells whose pressure this rank owns (an IS in
+    the pressure layout; entries may be owned by other ranks)."""
+    vs = PETSc.Vec().createMPI((is_s.getLocalSize(), PETSc.DECIDE), comm=comm)
+    vs.setArray(is_s.getIndices().astype(np.float64))
+    vp = PETSc.Vec().createMPI((is_p.getLocalSize(), PETSc.DECIDE), comm=comm)
+    sc = _cell_scatter(vs, vp)
+    sc.scatter(vs, vp, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+    rows = np.rint(vp.getArray()).astype(PETSc.IntType)
+    for o in (vs, vp, sc):
+        o.destroy()
+    return PETSc.IS().createGeneral(rows, comm=comm)
 
 
 def quasi_impes_pressure_matrix(A: PETSc.Mat, is_p: PETSc.IS, is_s: PETSc.IS) -> tuple[PETSc.Mat, PETSc.Vec]:
     """``A*_pp = A_pp - Q A_sp`` with the quasi-IMPES ``Q = colsum(A_ps) / colsum(A_ss)``, Eqs. (5.3)-(5.4).
 
-    Returns the pressure matrix and the diagonal of ``Q`` (one weight per cell; the pressure and
-    the secondary unknown of a cell must have the same local position in ``is_p`` and ``is_s``).
+    Returns the pressure matrix and the diagonal of ``Q`` (one weight per cell, in the layout of the
+    owned pressure rows). Cell ``k`` is the ``k``-th entry (globally) of ``is_p`` and of ``is_s``; the
+    two need not be on the same rank.
     """
+    check_fields(A, is_p, is_s)
+    comm = A.getComm()
+    s_of_p = _secondary_of_cells(is_p, is_s, comm)
     App = A.createSubMatrix(is_p, is_p)
     Aps = A.createSubMatrix(is_p, is_s)
-    Asp = A.createSubMatrix(is_s, is_p)
     Ass = A.createSubMatrix(is_s, is_s)
+    Asp = A.createSubMatrix(s_of_p, is_p)  # rows of the secondaries, in the pressure layout
     ones_p = App.createVecLeft()
     ones_p.set(1.0)
     ones_s = Ass.createVecLeft()
     ones_s.set(1.0)
     cs_ps = Aps.createVecRight()
-    Aps.multTranspose(ones_p, cs_ps)  # colsum(A_ps)
+    Aps.multTranspose(ones_p, cs_ps)  # colsum(A_ps), secondary layout
     cs_ss = Ass.createVecRight()
-    Ass.multTranspose(ones_s, cs_ss)  # colsum(A_ss)
-    a = cs_ss.getArray()
+    Ass.multTranspose(ones_s, cs_ss)  # colsum(A_ss), secondary layout
+    num, den = App.createVecLeft(), App.createVecLeft()
+    sc = _cell_scatter(cs_ps, num)
+    sc.scatter(cs_ps, num, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+    sc.scatter(cs_ss, den, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
+    a = den.getArray()
     bad = int(np.sum(np.abs(a) == 0))
-    comm = A.getComm().tompi4py()
-    raise_collectively(comm, None if bad == 0 else f"CPR: {bad} zero column sums of A_ss; quasi-IMPES Q undefined")
+    raise_collectively(comm.tompi4py(), None if bad == 0 else
+                       f"CPR: {bad} zero column sums of A_ss; quasi-IMPES Q (5.3) undefined")
     q = App.createVecLeft()
-    q.setArray(cs_ps.getArray() / a)  # Eq. (5.3)
+    q.setArray(num.getArray() / a)  # Eq. (5.3)
     Asp.diagonalScale(L=q)
     App.axpy(-1.0, Asp, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)  # Eq. (5.4)
-    for o in (Aps, Asp, Ass, ones_p, ones_s, cs_ps, cs_ss):
+    for o in (Aps, Asp, Ass, ones_p, ones_s, cs_ps, cs_ss, num, den, sc, s_of_p):
         o.destroy()
     return App, q
 
@@ -86,12 +166,16 @@ class CPRPC(PCBase):
     ``cpr_pressure_`` (default ``hypre``; e.g. ``-cpr_pressure_pc_type python
     -cpr_pressure_pc_python_type meshless_plugin.pc.MultiscalePC``; its options prefix is then
     ``cpr_pressure_ms_``), the second stage under ``cpr_`` (default ILU(0), block Jacobi ILU(0) in
-    parallel). Index sets may be passed as ``fields=(is_p, is_s)``; ``coordinates`` of the pressure
-    unknowns are handed on to a Python pressure PC.
+    parallel). Index sets may be passed as ``fields=(is_p, is_s)`` (checked by :func:`check_fields`).
+
+    The cell data ``coordinates``, ``labels`` and ``coefficient`` (:data:`CELL_DATA`) are handed on
+    to a Python pressure PC: one row per owned pressure unknown (in ``is_p`` order), or one row per
+    owned row of the block matrix (the pressure rows are then taken).
     """
 
     _prefix = "cpr_"
-    _owned = ("_is_p", "_is_s", "_App", "_q", "_ppc", "_m2", "_rp", "_xp", "_z", "_w")
+    _owned = ("_is_p", "_is_s", "_App", "_q", "_ppc", "_m2", "_rp", "_xp", "_xs", "_z", "_w", "_s_of_p",
+              "_sc")
 
     def initialize(self, pc: PETSc.PC) -> None:
         A, P_mat = pc.getOperators()
@@ -108,9 +192,9 @@ class CPRPC(PCBase):
         self._ppc.incrementTabLevel(1, parent=pc)
         self._ppc.setOptionsPrefix(prefix + "pressure_")
         self._ppc.setOperators(self._App)
-        X = self.get(pc, "coordinates")
-        if X is not None:
-            set_appctx(self._ppc, coordinates=X)
+        data = self._cell_data(pc, P_mat)
+        if data:
+            set_appctx(self._ppc, **data)
         self._ppc.setType("hypre" if PETSc.Sys.hasExternalPackage("hypre") else "gamg")
         self._ppc.setFromOptions()
         self._ppc.setUp()
@@ -122,7 +206,30 @@ class CPRPC(PCBase):
         self._m2.setFromOptions()
         self._m2.setUp()
         self._rp, self._xp = self._App.createVecs()
+        self._xs = self._rp.duplicate()
         self._z, self._w = P_mat.createVecs()
+        self._s_of_p = _secondary_of_cells(self._is_p, self._is_s, P_mat.getComm())
+        self._sc = PETSc.Scatter().create(self._z, self._s_of_p, self._xs, None)
+
+    def _cell_data(self, pc: PETSc.PC, P_mat: PETSc.Mat) -> dict[str, Any]:
+        """The cell data for the pressure PC, one row per owned pressure unknown (refused otherwise)."""
+        n_p, n_rows = self._is_p.getLocalSize(), P_mat.getLocalSize()[0]
+        rows = self._is_p.getIndices() - P_mat.getOwnershipRange()[0]
+        out, msg = {}, None
+        for key in CELL_DATA:
+            v = self.get(pc, key)
+            if v is None:
+                continue
+            v = np.asarray(v)
+            if v.shape[0] == n_p:
+                out[key] = v
+            elif v.shape[0] == n_rows:
+                out[key] = v[rows]
+            else:
+                msg = (f"CPR: {key} has {v.shape[0]} rows; give one per owned pressure unknown ({n_p}) "
+                       f"or one per owned row of the block matrix ({n_rows})")
+        raise_collectively(pc.comm.tompi4py(), msg)
+        return out
 
     def update(self, pc: PETSc.PC) -> None:
         A, P_mat = pc.getOperators()
@@ -137,11 +244,10 @@ class CPRPC(PCBase):
 
     def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
         A, _ = pc.getOperators()
-        xs = x.getSubVector(self._is_s)
+        self._sc.scatter(x, self._xs, PETSc.InsertMode.INSERT_VALUES, PETSc.ScatterMode.FORWARD)
         xp = x.getSubVector(self._is_p)
-        self._rp.pointwiseMult(self._q, xs)
+        self._rp.pointwiseMult(self._q, self._xs)
         self._rp.aypx(-1.0, xp)  # C^T M_1 r = r_p - Q r_s, Eq. (5.2)
-        x.restoreSubVector(self._is_s, xs)
         x.restoreSubVector(self._is_p, xp)
         self._ppc.apply(self._rp, self._xp)  # x_p = (A*_pp)^{-1} C^T M_1 r
         self._z.set(0.0)
