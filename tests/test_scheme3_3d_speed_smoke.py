@@ -165,8 +165,7 @@ def _dense_gradient(cloud):
     """The corrected-gradient operator (4.72) as a dense (n, dim, n) array, row by row from
     :mod:`meshless_plugin.kernels.rows` (serial cloud): ``(G u)_{I,a} = sum_J G[I, a, J] u_J``."""
     from meshless_plugin.cloud import find_neighbours
-    from meshless_plugin.kernels import gradient_id
-    from meshless_plugin.kernels import rows
+    from meshless_plugin.kernels import gradient_id, rows
 
     k = get_kernel("cubic")
     nb = find_neighbours(cloud, k.support)

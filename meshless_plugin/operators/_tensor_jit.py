@@ -263,7 +263,6 @@ def assemble_tensor_rows(n_owned, x, V, h, K, gidx, indptr, indices, kid, sigma,
     Gs = np.zeros((dim, dim))
     Mb = np.zeros((dim, dim))
     Md = np.zeros(dim)
-    Mdb = np.zeros(dim)
     P = np.zeros((dim, dim, dim))
     q = np.zeros(maxdeg)
     Kv = np.zeros(dim)

@@ -120,7 +120,8 @@ def check_tensor_field(cloud: PointCloud, K: npt.NDArray[np.float64], name: str 
     Ko = K[: cloud.n_owned]
     msg = None
     finite = np.all(np.isfinite(Ko.reshape(len(Ko), -1)), axis=1)
-    sym = np.all(np.abs(Ko - np.transpose(Ko, (0, 2, 1))) <= 1e-12 * np.abs(Ko).max(axis=(1, 2))[:, None, None] + 1e-300, axis=(1, 2))
+    tol = 1e-12 * np.abs(Ko).max(axis=(1, 2))[:, None, None] + 1e-300
+    sym = np.all(np.abs(Ko - np.transpose(Ko, (0, 2, 1))) <= tol, axis=(1, 2))
     ev = np.full(len(Ko), -1.0)
     ok = finite & sym
     if ok.any():
@@ -175,8 +176,8 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
     jit.assemble_tensor_rows(n, cloud.x, cloud.volume, cloud.h, Kf, cloud.global_index, neighbours.indptr,
                              neighbours.indices, k.kid, k.sigma(dim), gdef, sid,
                              jit.MEAN_HARMONIC if diagonal_mean == "harmonic" else jit.MEAN_ARITHMETIC,
-                             diagonal_part == "consistent", kind, np.ascontiguousarray(cloud.normal), ip, cols, vals, status, fallback,
-                             cols, gvals)
+                             diagonal_part == "consistent", kind, np.ascontiguousarray(cloud.normal), ip, cols,
+                             vals, status, fallback, cols, gvals)
     t_rows = time.perf_counter()
     raise_collectively(comm, _status_message(cloud, status, scheme, kind))
     dscale = scale_dirichlet_rows(comm, ip, cols, vals, kind, dirichlet_diagonal,
@@ -214,7 +215,6 @@ def _with_off_diagonal_part(cloud, neighbours, ip, cols, vals, gvals, Ko, kind) 
     ``D[I, (J, a)]`` = ``G[(I, a), J]`` (V_J g*_a), summed in a dense accumulator over the global
     columns and written sorted, row after row, into the split arrays PETSc adopts (the two-ring
     stencil; no PETSc product, no per-pair Python objects)."""
-    comm = cloud.comm
     n, N, dim = cloud.n_owned, cloud.n_global, cloud.dim
     gidx = np.asarray(cloud.global_index)
     rstart = int(gidx[0]) if n else 0
