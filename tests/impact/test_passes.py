@@ -131,23 +131,60 @@ def test_fused_kick_and_bounds_match_numpy():
     assert ta == pytest.approx(np.sqrt(h[amag > 0] / amag[amag > 0]).min(), rel=1e-14)
 
 
-def test_3d_passes_match_generic():
-    """The 3D compact-list passes follow the generic passes to round-off (corner images of four
-    symmetry planes, plasticity, hourglass control, contact)."""
-    al, cu = get_material("Al2024-T4"), get_material("Cu-OFHC")
+def _numpy_pair_forces(sc, u, v, F, B):
+    """Accelerations and hourglass heating written out with NumPy over the full directed list of
+    ``ReferencePairs`` (an independent transcription of Eq. (2.50) and of the Ganzenmueller force
+    of the ``terms`` module notes)."""
+    pr, st = sc.pairs, sc.state
+    keep = pr.active != 0
+    I = np.repeat(np.arange(st.n), np.diff(pr.indptr))[keep]
+    J = pr.nbr[keep]
+    s, X = pr.sgn[keep], pr.dX[keep]
+    g = (st.V0[I] * st.V0[J] * pr.gfac[keep])[:, None] * X  # V_I V_J g_IJ
+    f = np.einsum("kab,kb->ka", B[I], g) + s * np.einsum("kab,kb->ka", B[J], s * g)
+    dx = X + s * u[J] - u[I]
+    r2 = np.einsum("ka,ka->k", dx, dx)
+    dI = np.einsum("ka,ka->k", np.einsum("kab,kb->ka", F[I], X) - dx, dx)
+    dJ = np.einsum("ka,ka->k", s * np.einsum("kab,kb->ka", F[J], s * X) - dx, dx)
+    E = sc._E
+    R2 = np.einsum("ka,ka->k", X, X)
+    alpha_hg = sc.options["hourglass"]
+    c = -0.25 * alpha_hg * st.V0[I] * st.V0[J] * (E[I] + E[J]) * pr.w[keep] / R2
+    fh = (c * (dI + dJ) / r2)[:, None] * dx
+    q = -0.5 * np.einsum("ka,ka->k", fh, v[I] - s * v[J])
+    acc = np.zeros((st.n, 3))
+    qh = np.zeros(st.n)
+    np.add.at(acc, I, f + fh)
+    np.add.at(qh, I, q)
+    return acc / st.m[:, None], qh / st.m
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_force_passes_match_numpy_reference(dim):
+    """The half-list force passes (2D and 3D, with the mirror images of symmetry planes) give the
+    stress and hourglass forces and the hourglass heating of a NumPy transcription."""
+    rng = np.random.default_rng(3)
+    al = get_material("Al2024-T4")
     dx = W / 3
-    states = []
-    for specialised in (True, False):
-        bodies = [create_box_body("flyer", al, [-0.5e-3, 0, 0], [0, W, W], dx, [450.0, 0, 0]),
-                  create_box_body("target", cu, [0, 0, 0], [1e-3, W, W], dx)]
-        sc = TLSPHScheme(specialised=specialised)
-        sc.setup(bodies, 3, [(1, 0.0), (1, W), (2, 0.0), (2, W)])
-        it = LeapfrogIntegrator(sc)
-        for _ in range(120):
-            it.step()
-        states.append(sc.state)
-    a, b = states
-    assert a.eps_p.max() > 0.0
-    for name in ("u", "v", "S", "p", "e", "eps_p"):
-        x, y = getattr(a, name), getattr(b, name)
-        assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max(), name
+    if dim == 3:
+        body = create_box_body("b", al, [0, 0, 0], [1e-3, W, W], dx, perturbation=0.1, seed=2)
+        planes = [(1, 0.0), (1, W), (2, 0.0), (2, W)]
+    else:
+        body = create_box_body("b", al, [0, 0], [1e-3, W], dx, perturbation=0.1, seed=2)
+        planes = [(1, 0.0), (1, W)]
+    sc = TLSPHScheme()
+    st = sc.setup([body], dim, planes)
+    n = st.n
+    u, v = np.zeros((n, 3)), np.zeros((n, 3))
+    u[:, :dim] = 1e-6 * rng.normal(size=(n, dim))
+    v[:, :dim] = rng.normal(size=(n, dim))
+    F = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    F[:, :dim, :dim] += 1e-2 * rng.normal(size=(n, dim, dim))
+    B = np.zeros((n, 3, 3))
+    B[:, :dim, :dim] = 1e9 * rng.normal(size=(n, dim, dim))
+    st.u[:], st.v[:], st.F[:], sc.B[:] = u, v, F, B
+    sc.compute_forces(0)  # no contact: one body
+    a_ref, q_ref = _numpy_pair_forces(sc, u, v, F, B)
+    assert sc.step_pairs.mirrored and np.abs(a_ref).max() > 0 and np.abs(q_ref).max() > 0
+    assert np.abs(st.a - a_ref).max() <= 1e-11 * np.abs(a_ref).max()
+    assert np.abs(st.q_hg - q_ref).max() <= 1e-11 * np.abs(q_ref).max()
