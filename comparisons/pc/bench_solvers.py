@@ -7,8 +7,10 @@ residual norm to ``rtol`` 1e-8 (same KSP and stopping test for every PC), set-up
 same over a 20-solve IMPES-like sequence (mobility changes between solves, pattern fixed, one
 matrix refilled in place per solver). All solvers run in the same process, their repeats
 interleaved, and ratios are against hypre (default options) of the same run, in wall seconds and
-in process CPU seconds (max over ranks; less sensitive to other jobs on a shared machine). Writes
-JSON to ``comparisons/out/pc/``.
+in process CPU seconds (max over ranks; less sensitive to other jobs on a shared machine). Beside the
+iterations to ``rtol`` each single solve reports, from a second untimed run judged against a direct
+(MUMPS) solve, the iterations to a relative error of 1e-6 (``its(e)``, -1: not within ``--max-it``)
+and the error when the residual test stopped (``err@rtol``). Writes JSON to ``comparisons/out/pc/``.
 
     ./setup.sh -- python comparisons/pc/bench_solvers.py --problems islands fractures spe10
     ./setup.sh -- mpirun -n 2 python comparisons/pc/bench_solvers.py --problems spe10
@@ -32,7 +34,9 @@ from meshless_plugin.problems.benchmarks import (
     create_fractured_problem,
     create_islands_problem,
     create_spe10_problem,
+    direct_solution,
     impes_mobility_sequence,
+    solve_judged,
     spe10_kx,
 )
 
@@ -154,6 +158,19 @@ def make_ksp(pr, opts: dict, prefix: str, rtol: float, max_it: int, lag: bool = 
     return ksp
 
 
+def _run_judged(pr, name, opts, rtol, max_it, x_ref):
+    """Untimed: iterations to ``rtol`` and to a relative error of 1e-6 against ``x_ref`` in one run."""
+    ksp = make_ksp(pr, opts, f"j_{name.replace('-', '_').replace('+', '_')}_", rtol, max_it)
+    ksp.setOperators(pr.A)
+    try:
+        j = solve_judged(ksp, pr.b, x_ref, rtol=rtol, max_it=max_it)
+        out = dict(its_rtol=j.its_rtol, its_err=j.its_err, err_at_rtol=j.err_at_rtol)
+    except PETSc.Error as e:
+        out = dict(its_rtol=-1, its_err=-1, err_at_rtol=np.nan, error=str(e).split("\n")[0])
+    ksp.destroy()
+    return out
+
+
 def _run_once(pr, name, opts, rtol, max_it):
     ksp = make_ksp(pr, opts, f"b_{name.replace('-', '_').replace('+', '_')}_", rtol, max_it)
     ksp.setOperators(pr.A)
@@ -268,8 +285,8 @@ def main() -> None:
                         f"({'CG' if pr.extra.get('symmetric', True) else 'GMRES(200)'}, true residual, "
                         f"{args.discretisation}), "
                         f"load average {_load()}")
-        PETSc.Sys.Print(f"{'solver':28s} {'its':>5s} {'reason':>6s} {'setup':>8s} {'solve':>8s} "
-                        f"{'total':>8s} {'ratio':>6s} {'cpu':>8s} {'ratio':>6s}")
+        PETSc.Sys.Print(f"{'solver':28s} {'its':>5s} {'reason':>6s} {'its(e)':>6s} {'err@rtol':>9s} "
+                        f"{'setup':>8s} {'solve':>8s} {'total':>8s} {'ratio':>6s} {'cpu':>8s} {'ratio':>6s}")
         _run_once(pr, "hypre", SOLVERS["hypre"], args.rtol, args.max_it)  # warm-up (library loading)
         # repeats interleaved over the solvers (repeat-major), best total per solver: every solver
         # samples the same periods of the machine's (shared) load; a solver that did not converge
@@ -287,12 +304,17 @@ def main() -> None:
                              error=str(e).split("\n")[0])
                 if name not in best or r["total"] < best[name]["total"]:
                     best[name] = r
+        x_ref = direct_solution(pr.A, pr.b)
+        for name in names:  # judged by error, untimed
+            best[name].update(_run_judged(pr, name, SOLVERS[name], args.rtol, args.max_it, x_ref))
+        x_ref.destroy()
         ref = best["hypre"] if "hypre" in best else None
         for name in names:
             r = best[name]
             ratio = r["total"] / ref["total"] if ref else np.nan
             ratio_cpu = r.get("cpu", np.nan) / ref["cpu"] if ref else np.nan
-            PETSc.Sys.Print(f"{name:28s} {r['its']:5d} {r['reason']:6d} {r['setup']:8.3f} {r['solve']:8.3f} "
+            PETSc.Sys.Print(f"{name:28s} {r['its']:5d} {r['reason']:6d} {r['its_err']:6d} {r['err_at_rtol']:9.1e} "
+                            f"{r['setup']:8.3f} {r['solve']:8.3f} "
                             f"{r['total']:8.3f} {ratio:6.2f} {r.get('cpu', np.nan):8.3f} {ratio_cpu:6.2f}")
             results.append(dict(problem=problem, N=N, ranks=comm.size, solver=name, mode="single", ratio=ratio, **r))
         if not args.no_sequence:

@@ -20,9 +20,15 @@ def bench():
 
 def test_bench_single_and_sequence(bench):
     pr = create_islands_problem(32, 1e6, n_per_side=4)
+    x_ref = bench.direct_solution(pr.A, pr.b)
     for name in ("hypre", "defl-physics+hypre", "defl-physics+gamg-sa-reuse", "msmbm-ilu"):
         r = bench._run_once(pr, name, bench.SOLVERS[name], 1e-8, 300)
         assert r["reason"] > 0 and r["its"] <= (15 if "hypre" in name else 150), (name, r)
+        j = bench._run_judged(pr, name, bench.SOLVERS[name], 1e-8, 300, x_ref)
+        # the judged run meets the same residual test, and the error 1e-6 (contrast 1e6)
+        assert abs(j["its_rtol"] - r["its"]) <= 1 and 0 <= j["its_err"] <= r["its"] + 50, (name, r, j)
+        assert j["err_at_rtol"] <= 1e-6, (name, j)
+    x_ref.destroy()
     import numpy as np
     from mpi4py import MPI
 

@@ -16,7 +16,13 @@ from meshless_plugin.pc import (
     set_appctx,
     set_coordinates,
 )
-from meshless_plugin.problems.benchmarks import create_islands_problem
+from meshless_plugin.problems.benchmarks import (
+    ERROR_TARGET,
+    create_fractured_problem,
+    create_islands_problem,
+    direct_solution,
+    solve_judged,
+)
 
 comm = MPI.COMM_WORLD
 
@@ -28,7 +34,18 @@ def islands():
     pr.destroy()
 
 
-def solve(A, b, options, *, ctx=None, data=None, ksp_type="cg", rtol=1e-8, max_it=400, prefix="t_"):
+@pytest.fixture(scope="module")
+def islands_ref(islands):
+    """The direct (MUMPS) solution of the islands system: the tests at contrast 1e6 judge by error."""
+    x = direct_solution(islands.A, islands.b)
+    yield x
+    x.destroy()
+
+
+def solve(A, b, options, *, ctx=None, data=None, ksp_type="cg", rtol=1e-8, max_it=400, prefix="t_",
+          x_ref=None):
+    """Solve with the PC of ``options``; with ``x_ref`` (a direct solution) return the
+    :class:`~meshless_plugin.problems.benchmarks.JudgedSolve` of the run instead of its/reason."""
     opts = PETSc.Options()
     for k, v in options.items():
         opts[prefix + k] = v
@@ -49,13 +66,22 @@ def solve(A, b, options, *, ctx=None, data=None, ksp_type="cg", rtol=1e-8, max_i
         # classical Gram-Schmidt loses orthogonality at contrast 1e6 (GMRES stalls or breaks down)
         ksp.setGMRESRestart(200)
         opts[prefix + "ksp_gmres_cgs_refinement_type"] = "refine_always"
+        # right preconditioning: rtol is a test of the true residual (left-preconditioned GMRES
+        # stopped MsMBM at contrast 1e8 with a 2.4 % error, issue 12)
+        ksp.setPCSide(PETSc.PC.Side.RIGHT)
     ksp.setFromOptions()
     x = b.duplicate()
-    ksp.solve(b, x)
+    if x_ref is not None:
+        judged = solve_judged(ksp, b, x_ref, rtol=rtol, max_it=max_it)
+    else:
+        judged = None
+        ksp.solve(b, x)
     opts.delValue(prefix + "ksp_gmres_cgs_refinement_type")
     its, reason = ksp.getIterationNumber(), ksp.getConvergedReason()
     for k in options:
         opts.delValue(prefix + k)
+    if judged is not None:
+        return ksp, x, judged
     return ksp, x, its, reason
 
 
@@ -81,7 +107,7 @@ CASES = {
     "msmbm-inner-ksp": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC",
                          "ms_coarse_ksp_type": "gmres", "ms_coarse_pc_type": "lu",
                          "ms_coarse_pc_factor_mat_solver_type": "mumps",
-                         "ms_coarse_ksp_rtol": 1e-12, "ksp_gmres_restart": 200}, "fgmres", 200),
+                         "ms_coarse_ksp_rtol": 1e-12, "ksp_gmres_restart": 200}, "fgmres", 250),
     "admms-decoupled": ({**PY, "pc_python_type": "meshless_plugin.pc.ADMMSPC",
                          "admms_pre_smooth": 2, "admms_post_smooth": 2}, "cg", 150),
     "admms-mixed": ({**PY, "pc_python_type": "meshless_plugin.pc.ADMMSPC", "admms_variant": "mixed"}, "cg", 120),
@@ -91,19 +117,17 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_options_database(islands, case):
-    """Every PC from ``-pc_type python -pc_python_type ...`` converges within a bound (1e6 contrast)."""
+def test_options_database(islands, islands_ref, case):
+    """Every PC from ``-pc_type python -pc_python_type ...`` meets the residual test and reaches a
+    relative error of 1e-6 against the direct solve within a bound (contrast 1e6)."""
     opts, ksp_type, bound = CASES[case]
-    ksp, x, its, reason = solve(islands.A, islands.b, opts, data=data_of(islands), ksp_type=ksp_type)
-    assert reason > 0, f"{case}: reason {reason}"
-    assert its <= bound, f"{case}: {its} iterations > {bound}"
-    r = islands.b.duplicate()
-    islands.A.mult(x, r)
-    r.aypx(-1.0, islands.b)
-    assert r.norm() <= 1e-4 * islands.b.norm()
+    ksp, x, j = solve(islands.A, islands.b, opts, data=data_of(islands), ksp_type=ksp_type, x_ref=islands_ref)
+    assert 0 <= j.its_rtol <= bound, f"{case}: residual test met at iteration {j.its_rtol} (bound {bound})"
+    assert 0 <= j.its_err <= bound, (f"{case}: error {ERROR_TARGET} reached at iteration {j.its_err} "
+                                     f"(bound {bound}; error at the residual test {j.err_at_rtol:.2e})")
+    assert j.error <= 1e-5, f"{case}: final error {j.error:.2e}"
     ksp.destroy()
     x.destroy()
-    r.destroy()
 
 
 def test_petsc_deflation_engine(islands):
@@ -294,16 +318,18 @@ def test_cpr_with_msmbm_pressure_stage():
     islands.destroy()
 
 
-def test_msmbm_first_order_restriction_option(islands):
+def test_msmbm_first_order_restriction_option(islands, islands_ref):
     """``-ms_restriction_order 1`` puts the first-order restriction (5.36)-(5.37) into MsMBM with a
-    transfer option that uses ``W^R`` (III: ``P = W^P``, ``R = W^R``); GMRES converges with both."""
+    transfer option that uses ``W^R`` (III: ``P = W^P``, ``R = W^R``); right-preconditioned GMRES
+    reaches an error of 1e-6 with both (the non-Galerkin order 1 is the slower one)."""
     R = {}
     for order in (0, 1):
         opts = {**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_transfer": "III",
                 "ms_restriction_order": order}
-        ksp, x, its, reason = solve(islands.A, islands.b, opts, data=data_of(islands), ksp_type="gmres",
-                                    prefix=f"ro{order}_")
-        assert reason > 0 and its <= 250, (order, its, reason)
+        ksp, x, j = solve(islands.A, islands.b, opts, data=data_of(islands), ksp_type="gmres",
+                          prefix=f"ro{order}_", max_it=600, x_ref=islands_ref)
+        print(f"restriction order {order}: residual test at {j.its_rtol}, error 1e-6 at {j.its_err}")
+        assert 0 <= j.its_rtol <= 500 and 0 <= j.its_err <= 500, (order, j.its_rtol, j.its_err)
         R[order] = ksp.getPC().getPythonContext()._R.copy()
         ksp.destroy()
         x.destroy()
@@ -313,25 +339,34 @@ def test_msmbm_first_order_restriction_option(islands):
         M.destroy()
 
 
-@pytest.mark.parametrize("contrast", [1e4, 1e6, 1e8])
-@pytest.mark.parametrize("problem", ["islands", "fractures"])
-def test_contrast_range(problem, contrast):
-    """DeflationPC (physics space, hypre inside) with CG and MsMBM with GMRES converge on the
-    islands and the fractured reservoir from contrast 1e4 to 1e8 (32 x 32; measured serially and on
-    2 ranks: deflation 7-9 iterations, MsMBM 24-58), and the solution is finite."""
-    from meshless_plugin.problems.benchmarks import create_fractured_problem
+# MsMBM's coarse space does not see the coefficient (issue 12, item 1): at contrast 1e8 on the
+# islands the error does not reach 1e-6 within 200 iterations (2.4e-2 when the residual test stops
+# it; measured serially, 32 x 32); on the fractures it needs 203 iterations serially
+MSMBM_1E8 = pytest.mark.xfail(strict=True, reason="MsMBM's coarse space does not adapt to the coefficient "
+                              "(issue 12, item 1): no error of 1e-6 within the bound at contrast 1e8")
 
+
+@pytest.mark.parametrize("pc", ["deflation", "msmbm"])
+@pytest.mark.parametrize("contrast", [1e4, 1e6, pytest.param(1e8, id="1e8")])
+@pytest.mark.parametrize("problem", ["islands", "fractures"])
+def test_contrast_range(problem, contrast, pc, request):
+    """DeflationPC (physics space, hypre inside) with CG and MsMBM with right-preconditioned GMRES on
+    the islands and the fractured reservoir from contrast 1e4 to 1e8 (32 x 32), judged by the error
+    against a direct solve: the residual test is met and the relative error reaches 1e-6 within the
+    bound (measured serially: deflation 5 iterations to the error, MsMBM 30-56 up to 1e6 and 203 on
+    the fractures at 1e8)."""
+    if pc == "msmbm" and contrast >= 1e8 and problem == "islands":
+        request.applymarker(MSMBM_1E8)
     make = create_islands_problem if problem == "islands" else create_fractured_problem
     with make(32, contrast, comm) as pr:
-        data = data_of(pr)
-        for opts, ksp_type, bound in (
-            ({"deflation_space": "physics", "deflation_pc_type": "hypre"}, "cg", 20),
-            ({}, "gmres", 80),
-        ):
-            ctx = DeflationPC() if opts else MultiscalePC()
-            ksp, x, its, reason = solve(pr.A, pr.b, opts, ctx=ctx, data=data, ksp_type=ksp_type,
-                                        prefix=f"cr{problem[0]}{int(np.log10(contrast))}{ksp_type}_")
-            assert reason > 0 and its <= bound, (problem, contrast, ksp_type, its, reason)
-            assert np.isfinite(x.norm())
-            ksp.destroy()
-            x.destroy()
+        x_ref = direct_solution(pr.A, pr.b)
+        opts, ksp_type, bound = (({"deflation_space": "physics", "deflation_pc_type": "hypre"}, "cg", 20)
+                                 if pc == "deflation" else ({}, "gmres", 120 if contrast < 1e8 else 250))
+        ctx = DeflationPC() if pc == "deflation" else MultiscalePC()
+        ksp, x, j = solve(pr.A, pr.b, opts, ctx=ctx, data=data_of(pr), ksp_type=ksp_type, max_it=bound,
+                          prefix=f"cr{problem[0]}{int(np.log10(contrast))}{pc}_", x_ref=x_ref)
+        ksp.destroy()
+        x.destroy()
+        x_ref.destroy()
+    assert 0 <= j.its_rtol <= bound, (problem, contrast, pc, j.its_rtol)
+    assert 0 <= j.its_err <= bound, (problem, contrast, pc, j.its_err, j.err_at_rtol)

@@ -10,6 +10,8 @@ Modules
 problem          :class:`Problem`, :func:`cell_centres`, the boundary data of section 5.4.1
 cartesian        the generators (islands, fractures, SPE10, IMPES mobility sequences)
 discretisations  :func:`problem_operator`: one box problem as TPFA, FEM or M-SPH
+judge            :func:`solve_judged`: iterations to the residual tolerance and to an error of 1e-6
+                 against a direct (MUMPS) solve
 
 References
 ----------
@@ -37,14 +39,17 @@ from .discretisations import (
     node_data,
     problem_operator,
 )
+from .judge import ERROR_TARGET, JudgedSolve, direct_solution, relative_error, solve_judged
 from .problem import BAR, DAY, SIDES, Problem, cell_centres, section_54_bc
 
 __all__ = [
     "BAR",
     "DAY",
     "DISCRETISATIONS",
+    "ERROR_TARGET",
     "FEM_CELLS",
     "FRACTURE_CONFIGS",
+    "JudgedSolve",
     "SIDES",
     "THESIS_FRACTURES",
     "Problem",
@@ -54,12 +59,15 @@ __all__ = [
     "create_fractured_problem",
     "create_islands_problem",
     "create_spe10_problem",
+    "direct_solution",
     "fracture_groups",
     "impes_mobility_sequence",
     "island_labels",
     "matrix_asymmetry",
     "node_data",
     "problem_operator",
+    "relative_error",
     "section_54_bc",
+    "solve_judged",
     "spe10_kx",
 ]
