@@ -2,6 +2,7 @@
 the meshless analogue of ``dolfinx.fem.petsc.LinearProblem``."""
 
 from .assembly import create_aij, create_vector
+from .diagnostics import data_range_diagnostics, matrix_diagnostics
 from .isotropic import ISOTROPIC_SCHEMES, IsotropicOperator, assemble_isotropic, check_mobility
 from .mmpfa import (
     TENSOR_SCHEMES,
@@ -27,5 +28,7 @@ __all__ = [
     "check_tensor_field",
     "create_aij",
     "create_vector",
+    "data_range_diagnostics",
+    "matrix_diagnostics",
     "solve_linear_system",
 ]

@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 from mpi4py import MPI
 
+from ..operators import matrix_diagnostics
 from .build import SceneResult, boundary_functions, exact_solution_of, finish_record, gmsh_mesh
+from .diagnostics import data_range_of
 from .errors import continuous_relative_l2, error_record, lumped_mass
 from .permeability import cell_array, is_cellwise
 from .scene import SIDES, Scene, SceneError
@@ -35,7 +37,8 @@ def _finish(rec, comm, scene, exact, points, values, weights, t_start, mask=None
     if exact is not None:
         ue = exact.u(points[:, : scene.dim])
         rec["error"] = error_record(comm, values, ue, weights, mask, measured_at=measured_at)
-    finish_record(rec, comm, rec.pop("times"), t_start, {})
+    finish_record(rec, comm, rec.pop("times"), t_start,
+                  {**rec.pop("diagnostics", {}), **data_range_of(scene, exact, comm, values)})
     return SceneResult(rec, solution=np.asarray(values), points=np.asarray(points), weights=np.asarray(weights),
                        cell_ids=None if cells[0] is None else np.asarray(cells[0]),
                        cell_values=None if cells[1] is None else np.asarray(cells[1]))
@@ -169,6 +172,7 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
         uh, info = solve_system(A, b, opts, prefix)
         lo, hi = A.getOwnershipRange()
         rec["nnz"] = int(A.getInfo()["nz_used"])
+        rec["diagnostics"] = matrix_diagnostics(A)  # Dirichlet data eliminated: no Dirichlet rows
         A.destroy()
         b.destroy()
         rec["n_dofs"] = int(grid.num_cells)

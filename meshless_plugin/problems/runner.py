@@ -28,7 +28,7 @@ import numpy.typing as npt
 from mpi4py import MPI
 
 from ..cloud import PointCloud
-from ..operators import LinearProblem, create_vector, solve_linear_system
+from ..operators import LinearProblem, create_vector, matrix_diagnostics, solve_linear_system
 from .build import (
     SceneResult,
     boundary_functions,
@@ -37,6 +37,7 @@ from .build import (
     finish_record,
     gmsh_mesh,
 )
+from .diagnostics import data_range_of
 from .errors import error_record, l2_error, max_abs, relative_l2, rms
 from .exact import ExactSolution
 from .permeability import permeability_at_particles
@@ -188,7 +189,9 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> SceneRe
         }
         diagnostics = {"n_gamma_star_fallback": op.n_fallback, "mean_neighbours": op.nnz / cloud.n_global - 1.0,
                        "time_neighbours": comm.allreduce(op.time_neighbours, op=MPI.MAX),
-                       "time_matrix": comm.allreduce(op.time_assemble, op=MPI.MAX)}
+                       "time_matrix": comm.allreduce(op.time_assemble, op=MPI.MAX),
+                       "n_repaired": getattr(op, "n_repaired", 0),
+                       **matrix_diagnostics(op.A, np.asarray(op.row_kind) == 1)}
         if scene.task == "operator":
             rec["error"] = _operator_task(scene, cloud, exact, op)
             rec["solver"] = {"iterations": 0, "converged": True, "reason": "not solved (task operator)"}
@@ -209,6 +212,7 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> SceneRe
     uc = uh[is_cell] if _is_mirror(cloud) else uh  # mirrored ghosts are no solution
     diagnostics["solution_min"] = comm.allreduce(float(uc.min()) if len(uc) else np.inf, op=MPI.MIN)
     diagnostics["solution_max"] = comm.allreduce(float(uc.max()) if len(uc) else -np.inf, op=MPI.MAX)
+    diagnostics.update(data_range_of(scene, exact, comm, uc))
     res = SceneResult(finish_record(rec, comm, times, t_start, diagnostics), cloud=cloud, solution=uh,
                       points=cloud.x[:n], weights=cloud.volume[:n])
     if is_cell is not None:
