@@ -67,23 +67,39 @@ ZERO_CROSSING = {"name": "zero", "domain": {"box": [[0, 2], [-1, 0.5]]}, "partic
                  "solver": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}}
 
 
+def _zero_crossing_errors(n):
+    errs = {}
+    for scheme in ("m-sph", "mmpfa", "tpfa", "mpfa-o", "fem-p1", "fem-q1"):
+        raw = copy.deepcopy(ZERO_CROSSING)
+        raw["particles"]["n"] = n
+        raw["method"]["scheme"] = scheme
+        errs[scheme] = run_scene(parse_scene(raw), MPI.COMM_WORLD).record["error"]
+    return errs
+
+
 def test_every_method_has_a_finite_error_where_u_crosses_zero():
     """u = exp(x) sin(y) vanishes on y = 0, a lattice line and a row of FEM dofs (issue 11): the primary
-    error is finite and small for every method, (4.81) is not reported, and like methods agree."""
-    errs = {}
-    for scheme in ("m-sph", "mmpfa", "tpfa", "mpfa-o", "fem-p1"):
-        raw = copy.deepcopy(ZERO_CROSSING)
-        raw["method"]["scheme"] = scheme
-        if scheme in ("tpfa", "mpfa-o") or scheme.startswith("fem"):
-            raw["solver"] = {}
-        e = run_scene(parse_scene(raw), MPI.COMM_WORLD).record["error"]
+    error is finite and small for every method, (4.81) is not reported, every method is second order,
+    and at equal h the methods agree as far as they are the same kind of scheme.
+
+    Measured at h = 0.05 (41 x 31 nodes, 40 x 30 cells): fem-p1 2.60e-5, fem-q1 2.60e-5, mmpfa 3.59e-5,
+    m-sph 9.49e-5, TPFA = MPFA-O 2.17e-4; at h/2 each about 4 times smaller. The spread of 8.3 is real:
+    TPFA on this grid is the 5-point stencil, fem-p1 on right triangles too (same interior stencil,
+    tests/test_fair_comparison.py), so the difference is TPFA's Dirichlet closure half a cell from the
+    boundary, whose error spreads into the interior (measured 2h or more away from the boundary TPFA's
+    error is still 1.91e-4 against fem-p1's 3.34e-5). The cell-centre evaluation is right: MPFA-O, a
+    different assembler, gives the same numbers to 1e-8."""
+    coarse, fine = _zero_crossing_errors([21, 16]), _zero_crossing_errors([41, 31])
+    for scheme, e in fine.items():
         assert np.isfinite(e["l2_rel"]) and 0 < e["l2_rel"] < 1e-2, (scheme, e)
-        if scheme.startswith("fem"):  # and its natural continuous norm (Q1 is superconvergent at the
-            assert 1 < e["l2_rel_fem"] / e["l2_rel"] < 10, e  # nodes: measured 5.2 times the nodal norm)
         assert e["l2_rel_4_81"] is None, (scheme, e)
-        errs[scheme] = e["l2_rel"]
-    # all second order, at about equal h: nodal methods within a factor of 4 of each other, the
-    # cell-centred ones (40 x 30 cells) within 10 of every method (measured: 3.7 and 8.3)
-    nodal = [errs[k] for k in ("m-sph", "mmpfa", "fem-p1")]
-    assert max(nodal) / min(nodal) < 4.0, errs
-    assert max(errs.values()) / min(errs.values()) < 10.0, errs
+        assert 3.3 < coarse[scheme]["l2_rel"] / e["l2_rel"] < 4.8, (scheme, coarse[scheme], e)  # order 2
+        if scheme.startswith("fem"):  # and its natural continuous norm: the nodal values are closer to u
+            assert 1 < e["l2_rel_fem"] / e["l2_rel"] < 30, e  # than the P1/Q1 interpolant (measured 20, 5.2)
+    err = {k: v["l2_rel"] for k, v in fine.items()}
+    # the consistent second-order nodal schemes agree within a factor of 3 (measured 1.4)
+    nodal = [err[k] for k in ("mmpfa", "fem-p1", "fem-q1")]
+    assert max(nodal) / min(nodal) < 3.0, err
+    assert err["m-sph"] / err["fem-p1"] < 4.0, err  # M-SPH (4.44): measured 3.65, not within 3
+    assert err["tpfa"] == pytest.approx(err["mpfa-o"], rel=1e-8)  # K = I on squares: one matrix
+    assert 5.0 < err["tpfa"] / err["fem-p1"] < 12.0, err  # the half-cell Dirichlet closure (measured 8.3)

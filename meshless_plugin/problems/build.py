@@ -19,7 +19,8 @@ from .exact import SERIES, ExactSolution, expression_function, expression_soluti
 from .permeability import is_cellwise
 from .scene import Scene, SceneError, gmsh_path
 
-__all__ = ["SceneResult", "finish_record", "build_cloud", "gmsh_mesh", "exact_solution_of", "boundary_functions", "scene_field"]
+__all__ = ["SceneResult", "finish_record", "build_cloud", "gmsh_mesh", "exact_solution_of", "boundary_functions",
+           "scene_field"]
 
 
 @dataclass
@@ -56,11 +57,12 @@ def finish_record(rec: dict[str, Any], comm: Any, times: dict[str, float], t_sta
     every method. ``times`` holds the timed steps; ``total`` is their sum (what the method costs: not
     the exact solution or the error evaluation), ``wall`` the time since ``t_start``."""
     steps = ("cloud", "coefficient", "assemble", "rhs", "setup", "solve")
-    t = {k: float(times.get(k, 0.0)) for k in steps}
-    # total = what the method costs (not the exact solution or the error evaluation)
-    t["total"] = sum(t.values())
-    t["wall"] = time.perf_counter() - t_start
-    rec["times"] = {k: float(comm.allreduce(v, op=MPI.MAX)) for k, v in t.items()}
+    # each step's time is its maximum over the ranks; total = what the method costs, the sum of the
+    # steps (not the exact solution or the error evaluation), so the steps add up to it on any rank count
+    t = {k: float(comm.allreduce(float(times.get(k, 0.0)), op=MPI.MAX)) for k in steps}
+    t["total"] = sum(t[k] for k in steps)
+    t["wall"] = float(comm.allreduce(time.perf_counter() - t_start, op=MPI.MAX))
+    rec["times"] = t
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
     rec["memory"] = {"peak_rss_bytes_max_rank": float(comm.allreduce(peak, op=MPI.MAX))}
     rec["diagnostics"] = diagnostics

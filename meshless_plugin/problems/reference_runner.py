@@ -1,4 +1,5 @@
-"""Scenes solved by the reference discretizations (TPFA, MPFA-O, FEM P1/P2, RT/DG0).
+"""Scenes solved by the reference discretizations (TPFA, MPFA-O, FEM P1/P2 on triangles or tetrahedra,
+Q1/Q2 on quadrilaterals or hexahedra, RT/DG0 on quadrilaterals).
 
 Geometry: for ``layout = "cells"`` the grid has ``n`` cells per direction; for the lattice layouts
 (``"grid"``/``"perturbed"``) it has ``n - 1`` cells, so that the mesh vertices are the lattice
@@ -23,7 +24,7 @@ from .errors import continuous_relative_l2, error_record, lumped_mass
 from .permeability import cell_array, is_cellwise
 from .scene import SIDES, Scene, SceneError
 
-__all__ = ["run_reference_scene", "reference_grid_shape"]
+__all__ = ["run_reference_scene", "reference_grid_shape", "simplex_mesh"]
 
 
 def reference_grid_shape(scene: Scene) -> list[int]:
@@ -67,6 +68,44 @@ def _fem_unknowns(res: Any, scene: Scene, all_boundary: bool = False) -> tuple[n
             a, hi = divmod(SIDES.index(side), 2)
             keep &= np.abs(x[:, a] - box[a, hi]) > tol
     return w, keep
+
+
+def simplex_mesh(box: Any, shape: Any, comm: Any) -> Any:
+    """The box split into ``shape`` squares (cubes), each cut into right-diagonal triangles
+    (``dolfinx.mesh.create_rectangle``, ``DiagonalType.right``) or six tetrahedra (``create_box``):
+    the mesh of ``fem-p1``/``fem-p2``, with the grid's vertices."""
+    import dolfinx.mesh as dmesh
+
+    b = np.asarray(box, float)
+    mode = dmesh.GhostMode.shared_facet
+    if len(shape) == 2:
+        return dmesh.create_rectangle(comm, [b[:, 0], b[:, 1]], list(shape), dmesh.CellType.triangle,
+                                      diagonal=dmesh.DiagonalType.right, ghost_mode=mode)
+    return dmesh.create_box(comm, [b[:, 0], b[:, 1]], list(shape), dmesh.CellType.tetrahedron, ghost_mode=mode)
+
+
+def _grid_mesh(grid: Any, comm: Any) -> Any:
+    """The grid's quadrilaterals/hexahedra as a dolfinx mesh (``fem-q1``, ``fem-q2``, ``fem-rt``)."""
+    from ..reference.grids import grid_to_dolfinx
+
+    return grid_to_dolfinx(grid, comm)
+
+
+def _cell_lookup(values: np.ndarray, box: np.ndarray, shape: Any) -> Any:
+    """``K(x)``: the value of the uniform grid cell (x fastest) that holds each point."""
+    sh = np.asarray(shape, int)
+
+    def K(x: np.ndarray) -> np.ndarray:
+        idx = np.floor((x[:, : len(sh)] - box[:, 0]) / (box[:, 1] - box[:, 0]) * sh).astype(int)
+        idx = np.clip(idx, 0, sh - 1)
+        flat = idx[:, 0].copy()
+        stride = 1
+        for a in range(1, len(sh)):
+            stride *= sh[a - 1]
+            flat += idx[:, a] * stride
+        return values[flat]
+
+    return K
 
 
 def _permeability(scene: Scene, centres: np.ndarray) -> Any:
@@ -183,27 +222,30 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
                          "reason": str(info["converged_reason"])}
         return _finish(rec, comm, scene, exact, grid.cell_centres[lo:hi], uh, grid.volumes[lo:hi], t_start,
                        cells=(np.arange(lo, hi), uh))
-    if scheme in ("fem-p1", "fem-p2", "fem-rt"):
+    if scheme in ("fem-p1", "fem-p2", "fem-q1", "fem-q2", "fem-rt"):
         from ..reference.fem import solve_fem, solve_mixed_rt
-        from ..reference.grids import grid_to_dolfinx
 
+        simplex = scheme in ("fem-p1", "fem-p2")
         t0 = time.perf_counter()
-        mesh = grid_to_dolfinx(grid, comm)
+        mesh = simplex_mesh(scene.domain["box"], shape, comm) if simplex else _grid_mesh(grid, comm)
         t1 = time.perf_counter()
-        if is_cellwise(scene.physics["permeability"]):
-            Kc = _permeability(scene, grid.cell_centres)
-        else:
+        Kc = None
+        if not is_cellwise(scene.physics["permeability"]):
             try:
                 Kc = _ufl_permeability(scene, mesh)
             except (TypeError, ValueError, AttributeError):  # e.g. Piecewise: fall back to cell values
-                Kc = _permeability(scene, grid.cell_centres)
+                Kc = None
+        if Kc is None:
+            Kc = _permeability(scene, grid.cell_centres)
+            if simplex:  # each triangle/tetrahedron takes the value of the grid cell holding its midpoint
+                Kc = _cell_lookup(Kc, np.asarray(scene.domain["box"], float), shape)
         t2 = time.perf_counter()
         kw = dict(dirichlet=dirichlet, neumann=neumann, source=src, petsc_options=options,
                   petsc_options_prefix=prefix)
         if scheme == "fem-rt":
             res = solve_mixed_rt(mesh, Kc, **kw)
         else:
-            res = solve_fem(mesh, Kc, degree=1 if scheme == "fem-p1" else 2, **kw)
+            res = solve_fem(mesh, Kc, degree=1 if scheme in ("fem-p1", "fem-q1") else 2, **kw)
         tm = res.timings
         rec["n_dofs"] = int(res.num_dofs)
         times.update(cloud=times["cloud"] + t1 - t0, coefficient=t2 - t1,
@@ -213,7 +255,8 @@ def run_reference_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") 
         rec["solver"] = {"iterations": int(res.iterations), "converged": res.converged_reason > 0,
                          "reason": str(res.converged_reason)}
         rec["nnz"] = None
-        cells = (res.cell_ids, res.cell_values)
+        # cell values by grid cell for the comparisons cell by cell (quadrilaterals/hexahedra only)
+        cells = (None, None) if simplex else (res.cell_ids, res.cell_values)
         if scheme == "fem-rt":  # the DG0 pressure: cell centres with the cell volumes
             vol = np.full(len(res.cell_values), float(np.prod(np.diff(np.asarray(scene.domain["box"]), axis=1)))
                           / grid.num_cells)
@@ -250,7 +293,8 @@ def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> SceneResult:
         fv = fv_data(mesh, facet_tags=facet_tags)
         A, bv = assemble_tpfa(mesh, 1.0, dirichlet=dirichlet, source=src, facet_tags=facet_tags)
         t2 = time.perf_counter()
-        uh, info = solve_system(A, bv, {"ksp_type": "cg", "pc_type": "hypre", "ksp_rtol": 1e-12}, prefix)
+        uh, info = solve_system(A, bv, dict(scene.solver) if scene.solver else
+                                {"ksp_type": "cg", "pc_type": "hypre", "ksp_rtol": 1e-12}, prefix)
         rec["nnz"] = int(A.getInfo()["nz_used"])
         rec["n_dofs"] = int(A.getSize()[0])
         A.destroy()
@@ -264,7 +308,8 @@ def _run_on_gmsh_mesh(scene: Scene, comm: Any, prefix: str) -> SceneResult:
     from ..reference.fem import solve_fem
 
     res = solve_fem(mesh, 1.0, dirichlet=dirichlet, source=src, degree=1 if scheme == "fem-p1" else 2,
-                    facet_tags=facet_tags, petsc_options_prefix=prefix)
+                    facet_tags=facet_tags, petsc_options=dict(scene.solver) if scene.solver else None,
+                    petsc_options_prefix=prefix)
     tm = res.timings
     rec["n_dofs"] = int(res.num_dofs)
     rec["nnz"] = None

@@ -33,6 +33,7 @@ Keys (``*`` = required)::
     [method]   scheme          "m-sph" (default) | "m-sph-harmonic" | "schwaiger" | "brookshaw" |
                                "brookshaw-corrected" | "mmpfa" | "mmpfa-scheme-i" | "mmpfa-scheme-ii" |
                                "mmpfa-divergence" | "tpfa" | "mpfa-o" | "fem-p1" | "fem-p2" | "fem-rt"
+                               | "fem-q1" | "fem-q2" (P on triangles/tetrahedra, Q on quadrilaterals/hexahedra)
                diagonal_mean   "harmonic" (4.70a, default) | "arithmetic" (4.70b)   (mmpfa)
                diagonal_part   "consistent" (default) | "thesis"                     (mmpfa)
                kernel          "cubic" (default) | "quintic" | "wendland-c2"
@@ -59,7 +60,7 @@ __all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "scene_dir", "SCH
 SIDES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 SCHEMES = ("m-sph", "m-sph-harmonic", "schwaiger", "brookshaw", "brookshaw-corrected", "mmpfa",
            "mmpfa-scheme-i", "mmpfa-scheme-ii", "mmpfa-divergence", "tpfa", "mpfa-o", "fem-p1", "fem-p2",
-           "fem-rt")
+           "fem-rt", "fem-q1", "fem-q2")
 MESHLESS_ISOTROPIC = SCHEMES[:5]
 MESHLESS_TENSOR = SCHEMES[5:9]
 REFERENCE = SCHEMES[9:]
