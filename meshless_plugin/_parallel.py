@@ -14,6 +14,7 @@ take from it without making a circle:
 from __future__ import annotations
 
 import ctypes
+import re
 import subprocess
 from contextlib import contextmanager
 from functools import lru_cache
@@ -44,8 +45,10 @@ world = MPI.COMM_WORLD
 def raise_collectively(comm: Any, message: str | None, exc: type[Exception] = ValueError) -> None:
     """Raise ``exc`` on every rank if any rank passes a non-empty ``message``.
 
-    The message of the lowest rank that has one is raised everywhere (prefixed with its rank when
-    the communicator has more than one rank), so the error text does not depend on who sees it.
+    The message of the lowest rank that has one is raised everywhere, without naming a rank, so that
+    the text does not depend on the number of ranks: where every failing rank's message counts
+    particles (``"...; 12 particle(s) ..."``), the count becomes the sum over the ranks. (With
+    contiguous global numbering the lowest failing rank also holds the lowest failing particle.)
     """
     comm = as_comm(comm)
     flag = 1 if message else 0
@@ -55,10 +58,17 @@ def raise_collectively(comm: Any, message: str | None, exc: type[Exception] = Va
         return
     if comm.allreduce(flag, op=MPI.MAX) == 0:
         return
-    messages = comm.allgather(message)
-    for rank, msg in enumerate(messages):
-        if msg:
-            raise exc(f"[rank {rank}] {msg}")
+    failing = [m for m in comm.allgather(message) if m]
+    text = failing[0]
+    counts = [_COUNT.search(m) for m in failing]
+    if len(failing) > 1 and all(counts):
+        total = sum(int(c.group(1)) for c in counts)  # type: ignore[union-attr]
+        c0 = counts[0]
+        text = f"{text[:c0.start(1)]}{total}{text[c0.end(1):]}"  # type: ignore[union-attr]
+    raise exc(text)
+
+
+_COUNT = re.compile(r"(\d+) particle\(s\)")
 
 
 def as_comm(comm: Any) -> MPI.Comm:

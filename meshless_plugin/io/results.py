@@ -1,4 +1,11 @@
-"""Result records as JSON/CSV, written atomically by rank 0 (no half-written files)."""
+"""Result records as JSON/CSV, written atomically by rank 0 (no half-written files).
+
+Every writer goes through :func:`atomic_write` (an open file) or :func:`atomic_path` (a temporary
+file name for writers such as meshio or matplotlib): the data goes to a temporary file in the target's
+folder, is flushed to disk and renamed onto the target, so a reader (or an interrupted run) sees the
+old file, the new file or none, never a truncated one. JSON is strict: a non-finite number becomes
+``null`` and the record lists where under ``non_finite`` (``write_json_atomic``).
+"""
 
 from __future__ import annotations
 
@@ -13,26 +20,47 @@ from typing import IO, Any, Iterable, Iterator
 
 import numpy as np
 
-__all__ = ["clean_record", "atomic_write", "atomic_path", "write_json_atomic", "write_csv", "write_columns_csv",
-           "flatten"]
+__all__ = ["clean_record", "strict_record", "atomic_write", "atomic_path", "write_json_atomic", "write_csv",
+           "write_columns_csv", "flatten"]
 
 
 def clean_record(rec: Any) -> Any:
     """JSON-ready copy: drops private keys (``_...``), converts numpy scalars/arrays, NaN -> None."""
+    return strict_record(rec)[0]
+
+
+def strict_record(rec: Any, where: str = "") -> tuple[Any, list[str]]:
+    """:func:`clean_record` and the dotted keys where a non-finite number became ``None``.
+
+    >>> strict_record({"error": {"l2": float("nan"), "max": 1.0}, "v": [1.0, float("inf")]})
+    ({'error': {'l2': None, 'max': 1.0}, 'v': [1.0, None]}, ['error.l2', 'v[1]'])
+    """
+    bad: list[str] = []
     if isinstance(rec, dict):
-        return {str(k): clean_record(v) for k, v in rec.items() if not str(k).startswith("_")}
-    if isinstance(rec, (list, tuple)):
-        return [clean_record(v) for v in rec]
+        out = {}
+        for k, v in rec.items():
+            if str(k).startswith("_"):
+                continue
+            out[str(k)], b = strict_record(v, f"{where}.{k}" if where else str(k))
+            bad += b
+        return out, bad
     if isinstance(rec, np.ndarray):
-        return clean_record(rec.tolist())
-    if isinstance(rec, (np.integer,)):
-        return int(rec)
+        rec = rec.tolist()
+    if isinstance(rec, (list, tuple)):
+        items = []
+        for i, v in enumerate(rec):
+            c, b = strict_record(v, f"{where}[{i}]")
+            items.append(c)
+            bad += b
+        return items, bad
+    if isinstance(rec, (np.bool_, bool)):
+        return bool(rec), bad
+    if isinstance(rec, np.integer):
+        return int(rec), bad
     if isinstance(rec, (np.floating, float)):
         v = float(rec)
-        return v if math.isfinite(v) else None
-    if isinstance(rec, (np.bool_,)):
-        return bool(rec)
-    return rec
+        return (v, bad) if math.isfinite(v) else (None, [where or "value"])
+    return rec, bad
 
 
 @contextmanager
@@ -45,6 +73,8 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kw: Any) -> It
     try:
         with os.fdopen(fd, mode, **open_kw) as fh:
             yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
@@ -62,6 +92,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        with open(tmp, "rb+") as fh:  # on disk before the rename
+            os.fsync(fh.fileno())
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
@@ -70,9 +102,14 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write JSON to a temporary file next to ``path`` and rename it into place."""
+    """Write strict JSON (no NaN/Infinity tokens) to a temporary file next to ``path`` and rename it
+    into place. A non-finite number is written as ``null``; a dictionary record then gets
+    ``non_finite``: the dotted keys that were not finite (the status of those values)."""
+    clean, bad = strict_record(data)
+    if bad and isinstance(clean, dict):
+        clean["non_finite"] = bad
     with atomic_write(path) as fh:
-        json.dump(clean_record(data), fh, indent=2)
+        json.dump(clean, fh, indent=2, allow_nan=False)
         fh.write("\n")
 
 

@@ -10,12 +10,15 @@ dictionary from here.
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tomllib
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SceneFileError", "shipped_scene_dirs", "shipped_scenes", "resolve_scene", "read_scene_toml"]
+__all__ = ["SceneFileError", "shipped_scene_dirs", "shipped_scenes", "resolve_scene", "read_scene_toml", "scene_toml",
+           "write_scene_toml"]
 
 _PKG = Path(__file__).resolve().parent.parent
 
@@ -84,3 +87,51 @@ def read_scene_toml(name: str | os.PathLike[str], kind: str | None = None) -> tu
         return tomllib.loads(text), path
     except tomllib.TOMLDecodeError as err:
         raise SceneFileError(f"{path}: not valid TOML: {err}") from None
+
+
+def _toml_value(v: Any, where: str) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a TOML basic string
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(e, where) for e in v) + "]"
+    raise ValueError(f"{where}: cannot write {type(v).__name__} {v!r} as TOML")
+
+
+def scene_toml(table: dict[str, Any]) -> str:
+    """The TOML text of a scene table: top-level keys, then one ``[section]`` per sub-table (values:
+    booleans, numbers including nan/inf, strings, lists; no deeper tables).
+
+    Examples
+    --------
+    >>> print(scene_toml({"name": "a", "particles": {"n": [3, 3], "smoothing_factor": 1.2}}), end="")
+    name = "a"
+    [particles]
+    n = [3, 3]
+    smoothing_factor = 1.2
+    >>> tomllib.loads(scene_toml({"name": "a", "physics": {"permeability": float("inf")}}))["physics"]
+    {'permeability': inf}
+    """
+    lines = [f"{k} = {_toml_value(v, k)}" for k, v in table.items() if not isinstance(v, dict)]
+    for sec, sub in table.items():
+        if isinstance(sub, dict):
+            lines.append(f"[{sec}]")
+            for k, v in sub.items():
+                if isinstance(v, dict):
+                    raise ValueError(f"[{sec}] {k}: nested tables are not scene keys")
+                lines.append(f"{k} = {_toml_value(v, f'[{sec}] {k}')}")
+    return "\n".join(lines) + "\n"
+
+
+def write_scene_toml(path: str | os.PathLike[str], table: dict[str, Any]) -> Path:
+    """Write a scene table as TOML (:func:`scene_toml`), to a temporary file renamed into place."""
+    from .results import atomic_write
+
+    with atomic_write(path) as fh:
+        fh.write(scene_toml(table))
+    return Path(path)

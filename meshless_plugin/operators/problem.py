@@ -25,12 +25,24 @@ The rows (the rules live here, the scene runner uses them):
 
 PETSc options are pushed into the options database under the problem's prefix for the set-up and the
 solve and removed afterwards, as dolfinx does (:func:`~meshless_plugin._parallel.pushed_options`);
-an option PETSc did not use raises ``ValueError`` naming it.
+an option PETSc did not use raises ``ValueError`` naming it. :func:`check_petsc_options` tries the
+options on a small system first (before any assembly), so that a bad type, a bad value or a typo is
+refused naming the ``[solver]`` key instead of after a long solve.
+
+Bounded and checked solves (:func:`solve_linear_system`): the KSP always has a maximum iteration
+count (``ksp_max_it``, default :data:`DEFAULT_MAX_IT`); :func:`set_time_limit` sets a wall-clock limit
+and :func:`request_stop` (a signal handler's call) stops a running KSP at its next iteration on every
+rank together (raising :class:`RunStopped`); Krylov methods and factorisations for symmetric matrices
+(``cg``, ``minres``, ``icc``, ``cholesky`` ...) are refused on a matrix that is not symmetric. After
+the solve the record holds the true residual ``||b - A x|| / ||b||`` and ``checks``: ``converged``
+(the KSP's reason), ``residual`` (true residual within :func:`residual_tolerance`) and ``finite``
+(every entry of ``x``); ``credible`` is their conjunction.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from typing import Any
 
@@ -45,13 +57,148 @@ from .assembly import create_vector
 from .isotropic import ISOTROPIC_SCHEMES, assemble_isotropic
 from .mmpfa import TENSOR_SCHEMES, assemble_mmpfa
 
-__all__ = ["LinearProblem", "SolverInfo", "solve_linear_system", "DEFAULT_PETSC_OPTIONS"]
+__all__ = ["LinearProblem", "SolverInfo", "solve_linear_system", "DEFAULT_PETSC_OPTIONS", "DEFAULT_MAX_IT",
+           "check_petsc_options", "set_time_limit", "request_stop", "RunStopped", "residual_tolerance",
+           "SYMMETRIC_KSP", "SYMMETRIC_PC"]
 
 #: solver used when none is given: GMRES + BoomerAMG to a tight tolerance
 DEFAULT_PETSC_OPTIONS = {"ksp_type": "gmres", "ksp_gmres_restart": 200, "pc_type": "hypre",
                          "pc_hypre_type": "boomeramg", "ksp_rtol": 1e-10, "ksp_atol": 1e-50, "ksp_max_it": 2000}
 
 _counter = itertools.count()
+
+#: iteration bound of a KSP whose options give no ``ksp_max_it``
+DEFAULT_MAX_IT = 10000
+#: Krylov methods and preconditioners that assume a symmetric matrix
+SYMMETRIC_KSP = ("cg", "pipecg", "pipecgrr", "groppcg", "nash", "stcg", "gltr", "qcg", "minres", "symmlq", "cr",
+                 "pipecr")
+SYMMETRIC_PC = ("icc", "cholesky")
+
+
+class RunStopped(RuntimeError):
+    """A solve stopped by a signal or the wall-clock limit; ``reason`` says which ("SIGINT", "SIGTERM",
+    "time limit")."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(f"the run was stopped: {reason}")
+        self.reason = reason
+
+
+_STOP: dict[str, Any] = {"reason": None, "deadline": None, "in_solve": 0}
+
+
+def set_time_limit(seconds: float | None) -> None:
+    """A wall-clock limit for the solves from now on (``None``: none). A KSP that passes it stops at
+    its next iteration on every rank (:class:`RunStopped` with reason ``"time limit"``)."""
+    _STOP["deadline"] = None if seconds is None else time.monotonic() + float(seconds)
+
+
+def request_stop(reason: str) -> bool:
+    """Ask the running solve to stop (from a signal handler). Returns ``True`` when a KSP is running
+    and will stop itself at its next iteration, ``False`` when none runs (the caller raises)."""
+    _STOP["reason"] = reason
+    return _STOP["in_solve"] > 0
+
+
+def _stop_reason(comm: Any) -> str | None:
+    """The stop reason agreed by every rank (``None``: go on)."""
+    local = _STOP["reason"]
+    if local is None and _STOP["deadline"] is not None and time.monotonic() > _STOP["deadline"]:
+        local = "time limit"
+    if comm.size == 1:
+        return local
+    reasons = [r for r in comm.allgather(local) if r]
+    return reasons[0] if reasons else None
+
+
+def residual_tolerance(rtol: float, ksp_type: str) -> float:
+    """The largest true relative residual ``||b - A x|| / ||b||`` that counts as solved: 100 times the
+    KSP's ``rtol`` (``preonly``: a direct solve, 1e-8), at least 1e-8."""
+    return 1e-8 if ksp_type == "preonly" else max(100.0 * float(rtol), 1e-8)
+
+
+def _petsc_message(err: Exception) -> str:
+    """The reason line of a PETSc error (not its call stack)."""
+    lines = [ln.split("] ", 1)[-1].strip() for ln in str(err).splitlines()[1:]]
+    text = [ln for ln in lines if ln and "() at " not in ln and not ln.startswith("See ")]
+    code = str(err).splitlines()[0] if str(err) else type(err).__name__
+    return f"{'; '.join(text[:2]) or 'PETSc error'} ({code})"
+
+
+def _probe(options: dict[str, Any], prefix: str) -> str | None:
+    """Set up and run a KSP with ``options`` on a small SPD tridiagonal system (this rank only):
+    ``None`` if PETSc takes them, else PETSc's reason."""
+    n = 8
+    A = PETSc.Mat().createAIJ([n, n], nnz=3, comm=PETSc.COMM_SELF)
+    for i in range(n):
+        A.setValue(i, i, 2.0)
+        if i:
+            A.setValue(i, i - 1, -1.0)
+            A.setValue(i - 1, i, -1.0)
+    A.assemble()
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.set(1.0)
+    ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+    try:
+        with pushed_options(prefix, options):
+            ksp.setOptionsPrefix(prefix)
+            ksp.setOperators(A)
+            ksp.setFromOptions()
+            if str(options.get("pc_type", "")) != "python":  # a python PC may need more than a matrix
+                ksp.setUp()
+                ksp.solve(b, x)
+        return None
+    except PETSc.Error as err:
+        return _petsc_message(err)
+    finally:
+        for o in (ksp, A, b, x):
+            o.destroy()
+
+
+def check_petsc_options(options: dict[str, Any] | None, comm: Any = None, prefix: str = "meshless_check_") -> None:
+    """Refuse (``ValueError`` on every rank, naming the ``[solver]`` key) PETSc options that PETSc does
+    not take: an unknown type or a bad value (found by trying them one by one on a small system), or
+    an option nobody reads (a typo). Cheap; meant to run before any assembly."""
+    from .._parallel import as_comm
+
+    comm = as_comm(comm)
+    opts = dict(DEFAULT_PETSC_OPTIONS if options is None else options)
+    msg = None
+    if _probe(opts, prefix) is not None:
+        order = sorted(opts, key=lambda k: (k != "ksp_type", k != "pc_type"))
+        tried: dict[str, Any] = {}
+        for k in order:
+            tried[k] = opts[k]
+            why = _probe(tried, prefix)
+            if why is not None:
+                msg = f"[solver] {k} = {opts[k]!r}: PETSc does not take it: {why}"
+                break
+        else:
+            msg = f"[solver] PETSc does not take these options together: {_probe(opts, prefix)}"
+    elif str(opts.get("pc_type", "")) != "python":
+        with pushed_options(prefix, opts):
+            A = PETSc.Mat().createAIJ([2, 2], nnz=1, comm=PETSc.COMM_SELF)
+            A.setValue(0, 0, 1.0)
+            A.setValue(1, 1, 1.0)
+            A.assemble()
+            b, x = A.createVecLeft(), A.createVecRight()
+            ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+            try:
+                ksp.setOptionsPrefix(prefix)
+                ksp.setOperators(A)
+                ksp.setFromOptions()
+                ksp.setUp()
+                ksp.solve(b, x)
+                unused = unused_options(prefix, opts)
+            except PETSc.Error:
+                unused = None
+            finally:
+                for o in (ksp, A, b, x):
+                    o.destroy()
+        if unused:
+            msg = (f"[solver] unknown or unused PETSc option(s): {', '.join(unused)} "
+                   f"(ksp_type = {opts.get('ksp_type', 'default')}, pc_type = {opts.get('pc_type', 'default')})")
+    raise_collectively(comm, msg)
 
 
 class SolverInfo(dict):
@@ -68,33 +215,84 @@ def solve_linear_system(A: PETSc.Mat, b: PETSc.Vec, petsc_options: dict[str, Any
                         prefix: str = "meshless_") -> tuple[PETSc.Vec, SolverInfo]:
     """Solve ``A x = b`` with a KSP configured from ``petsc_options`` under ``prefix``.
 
-    Returns the solution vector (the caller destroys it) and a :class:`SolverInfo`. Options are
-    removed from the database afterwards; options PETSc did not use raise ``ValueError``.
+    Returns the solution vector (the caller destroys it) and a :class:`SolverInfo` with the checks of
+    the module notes (``true_residual``, ``residual_tolerance``, ``max_it``, ``checks``, ``credible``).
+    Options are removed from the database afterwards; options PETSc did not use raise ``ValueError``,
+    as do symmetric methods on a non-symmetric matrix; a signal or the wall-clock limit raises
+    :class:`RunStopped` on every rank.
     """
     comm = A.getComm().tompi4py()
     options = dict(DEFAULT_PETSC_OPTIONS if petsc_options is None else petsc_options)
+    ktype, ptype = str(options.get("ksp_type", "gmres")), str(options.get("pc_type", ""))
+    msg = None
+    if ktype in SYMMETRIC_KSP or ptype in SYMMETRIC_PC:
+        tol = 1e-10 * max(A.norm(PETSc.NormType.INFINITY), 1e-300)
+        if not A.isSymmetric(tol):
+            msg = (f"[solver] ksp_type = {ktype!r}, pc_type = {ptype or 'default'!r}: "
+                   f"{ktype if ktype in SYMMETRIC_KSP else ptype} needs a symmetric matrix and this one is not "
+                   "(the meshless rows, and Dirichlet rows next to them, are not symmetric): use ksp_type = "
+                   "'gmres' or 'bcgs' with pc_type 'hypre', 'ilu' or 'lu'")
+    raise_collectively(comm, msg)
+    reason0 = _stop_reason(comm)
+    if reason0:
+        raise RunStopped(reason0)
     x = A.createVecRight()
     ksp = PETSc.KSP().create(comm)
+    stopped: list[str] = []
+
+    def monitor(k: Any, it: int, rnorm: float) -> None:
+        why = _stop_reason(comm)
+        if why:
+            stopped.append(why)
+            raise RunStopped(why)
+
     try:
         with pushed_options(prefix, options):
             ksp.setOptionsPrefix(prefix)
             ksp.setOperators(A)
             ksp.setFromOptions()
+            if "ksp_max_it" not in options:  # not through the database: preonly would leave it unused
+                ksp.setTolerances(max_it=DEFAULT_MAX_IT)
+            ksp.setMonitor(monitor)
             t0 = time.perf_counter()
-            ksp.setUp()
-            t1 = time.perf_counter()
-            ksp.solve(b, x)
+            _STOP["in_solve"] += 1
+            try:
+                ksp.setUp()
+                t1 = time.perf_counter()
+                ksp.solve(b, x)
+            except PETSc.Error as err:
+                if stopped:
+                    raise RunStopped(stopped[0]) from None
+                raise RuntimeError(f"[solver] PETSc failed in the solve (ksp_type = {ktype}, pc_type = "
+                                   f"{ptype or 'default'}): {_petsc_message(err)}") from None
+            finally:
+                _STOP["in_solve"] -= 1
             t2 = time.perf_counter()
             unused = unused_options(prefix, options)  # after the solve: -ksp_view etc. count too
         if unused:
-            x.destroy()
             raise ValueError(f"[solver] unknown or unused PETSc option(s): {', '.join(unused)} "
                              f"(ksp_type = {options.get('ksp_type', 'default')}, "
                              f"pc_type = {options.get('pc_type', 'default')})")
         reason = int(ksp.getConvergedReason())
+        rtol, atol, _, max_it = ksp.getTolerances()
+        r = b.duplicate()
+        A.mult(x, r)
+        r.aypx(-1.0, b)  # r = b - A x
+        rn, bn = r.norm(), b.norm()
+        r.destroy()
+        true_rel = rn / bn if bn > 0 else rn
+        xmin, xmax = x.min()[1], x.max()[1]
+        tol = residual_tolerance(rtol, ksp.getType())
+        checks = {"converged": bool(reason > 0), "finite": bool(math.isfinite(xmin) and math.isfinite(xmax)),
+                  "residual": bool(math.isfinite(true_rel) and (true_rel <= tol or rn <= 100.0 * atol))}
         info = SolverInfo(iterations=int(ksp.getIterationNumber()), converged=bool(reason > 0),
                           reason=_reason_name(reason), ksp_type=ksp.getType(), pc_type=ksp.getPC().getType(),
-                          residual_norm=float(ksp.getResidualNorm()), setup=t1 - t0, solve=t2 - t1)
+                          residual_norm=float(ksp.getResidualNorm()), true_residual=float(true_rel),
+                          residual_tolerance=float(tol), max_it=int(max_it), checks=checks,
+                          credible=all(checks.values()), setup=t1 - t0, solve=t2 - t1)
+    except BaseException:
+        x.destroy()
+        raise
     finally:
         ksp.destroy()
     return x, info
@@ -267,6 +465,13 @@ class LinearProblem:
             else:
                 g = _owned_values(c, self.neumann_values, "neumann_values", c.normal[:n])
                 rhs[nrows] = g[nrows] / c.h[:n][nrows]  # rows of Eq. (4.85) are divided by h_I
+        if msg is None:
+            bad = np.flatnonzero(~np.isfinite(rhs))
+            if bad.size:
+                I = int(bad[0])
+                what = {0: "source", 1: "dirichlet_values", 2: "neumann_values"}[int(kind[I])]
+                msg = (f"{what} is not finite at particle {int(c.global_index[I])}"
+                       f" at {c.x[I].tolist()}; {bad.size} particle(s) affected")
         raise_collectively(c.comm, msg)
         if self.b is not None:
             self.b.destroy()
@@ -287,6 +492,11 @@ class LinearProblem:
             self.assemble_operator()
         if self.b is None:
             self.assemble_rhs()
+        if self.dirichlet is not None:
+            nd = self.cloud.comm.allreduce(int(np.count_nonzero(np.asarray(self.operator.row_kind) == 1)))
+            if nd == 0:
+                raise ValueError("dirichlet: no particle lies on the Dirichlet sides (0 Dirichlet rows), so the "
+                                 "problem is singular; put particles on them or choose other sides")
         x, self.solver = solve_linear_system(self.A, self.b, self.petsc_options, self.prefix)
         self.times.update(setup=self.solver["setup"], solve=self.solver["solve"])
         try:

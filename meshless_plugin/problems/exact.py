@@ -4,6 +4,14 @@ Expression strings are numpy expressions in ``x, y, z`` (``"x**3 + y**3"``, ``"n
 their gradient and Laplacian are taken **symbolically** with sympy and turned back into numpy
 functions, so the source term and Neumann fluxes of a manufactured problem are exact.
 
+Expressions are parsed within a budget before sympy sees them (:func:`check_expression`): at most
+:data:`MAX_EXPRESSION_CHARS` characters and :data:`MAX_EXPRESSION_NODES` syntax nodes, an exponent a
+number of magnitude at most :data:`MAX_EXPONENT` or a power-free expression (no towers such as
+``9**9**9``), finite number literals, comparisons only as the condition of ``where``; sympy's work is
+bounded by :data:`SYMPY_SECONDS` of wall time. An expression that is a relation (``x > 0.5``), that is
+undefined (``x/0``) or whose derivatives are (``Heaviside(x - 0.5)`` needs a Dirac delta) is refused
+with its key named.
+
 Notes on the series (our reading of the thesis' typos):
 
 * (4.82) on ``[0, L] x [0, H]`` with constant values ``psi_1`` (y = 0), ``psi_2`` (x = L),
@@ -18,7 +26,13 @@ Notes on the series (our reading of the thesis' typos):
 
 from __future__ import annotations
 
+import ast
+import math
 import re
+import signal
+import threading
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -26,7 +40,14 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = ["ExactSolution", "expression_function", "expression_solution", "dirichlet_series",
-           "mixed_series", "SERIES"]
+           "mixed_series", "SERIES", "check_expression", "MAX_EXPRESSION_CHARS", "MAX_EXPRESSION_NODES",
+           "MAX_EXPONENT", "SYMPY_SECONDS"]
+
+#: budget of an expression string (see the module notes)
+MAX_EXPRESSION_CHARS = 2000
+MAX_EXPRESSION_NODES = 400
+MAX_EXPONENT = 64.0
+SYMPY_SECONDS = 10.0
 
 Array = npt.NDArray[np.float64]
 _ALLOWED_NAMES = {"x", "y", "z", "pi", "e", "exp", "log", "sqrt", "sin", "cos", "tan", "sinh", "cosh",
@@ -55,9 +76,115 @@ def _clean(expr: str) -> str:
     return re.sub(r"\b(np|numpy|math)\.", "", str(expr))
 
 
+def _has_pow(node: ast.AST) -> bool:
+    return any(isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow) for n in ast.walk(node))
+
+
+def _number(node: ast.AST) -> float | None:
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        v = _number(node.operand)
+        return None if v is None else (-v if isinstance(node.op, ast.USub) else v)
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        return float(node.value)
+    return None
+
+
+def check_expression(expr: str, key: str) -> None:
+    """Refuse (``ValueError`` naming ``key``) an expression outside the budget of the module notes.
+
+    >>> check_expression("sin(pi*x) * y**2", "[exact] solution")
+    >>> check_expression("9**9**9", "[physics] permeability")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: [physics] permeability = '9**9**9': an exponent must be ... (no exponent towers)
+    """
+    text = _clean(expr)
+    where = f"{key} = {expr!r}" if len(str(expr)) <= 80 else f"{key} (an expression of {len(str(expr))} characters)"
+    if len(text) > MAX_EXPRESSION_CHARS:
+        raise ValueError(f"{where}: longer than {MAX_EXPRESSION_CHARS} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except (SyntaxError, ValueError) as err:
+        raise ValueError(f"{where}: cannot parse the expression ({getattr(err, 'msg', err)})") from None
+    nodes = list(ast.walk(tree))
+    if len(nodes) > MAX_EXPRESSION_NODES:
+        raise ValueError(f"{where}: more than {MAX_EXPRESSION_NODES} terms")
+    conditions: set[int] = set()
+    for n in nodes:
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "where" and n.args:
+            conditions.add(id(n.args[0]))
+    for n in nodes:
+        if isinstance(n, ast.Compare) and id(n) not in conditions:
+            raise ValueError(f"{where}: a comparison is not a value; use where(condition, a, b)")
+        if isinstance(n, (ast.BoolOp, ast.Lambda, ast.IfExp, ast.Subscript, ast.Attribute, ast.Starred,
+                          ast.List, ast.Tuple, ast.Dict, ast.Set, ast.ListComp, ast.GeneratorExp, ast.NamedExpr)):
+            raise ValueError(f"{where}: {type(n).__name__} is not allowed in an expression")
+        if isinstance(n, ast.Constant):
+            if not isinstance(n.value, (int, float)) or isinstance(n.value, bool) or not math.isfinite(n.value):
+                raise ValueError(f"{where}: {n.value!r} is not a finite number")
+            if abs(float(n.value)) > 1e300:
+                raise ValueError(f"{where}: the number {n.value!r} is beyond 1e300")
+        if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow):
+            p = _number(n.right)
+            if (p is not None and abs(p) > MAX_EXPONENT) or (p is None and _has_pow(n.right)):
+                raise ValueError(f"{where}: an exponent must be a number of magnitude <= {MAX_EXPONENT:g} or an "
+                                 "expression without powers (no exponent towers)")
+        if isinstance(n, ast.BinOp) and isinstance(n.op, (ast.BitXor, ast.BitAnd, ast.BitOr, ast.LShift,
+                                                          ast.RShift, ast.FloorDiv, ast.MatMult)):
+            raise ValueError(f"{where}: operator {type(n.op).__name__} is not allowed (powers are **)")
+
+
+class _OverBudget(Exception):
+    pass
+
+
+@contextmanager
+def _time_budget(seconds: float, where: str):
+    """Raise ``ValueError`` naming ``where`` when the block runs longer than ``seconds`` (wall time;
+    only in the main thread, where Python can take a timer signal)."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+        yield
+        return
+
+    def on_alarm(signum, frame):
+        raise _OverBudget()
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    left, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
+    t0 = time.monotonic()
+    try:
+        yield
+    except _OverBudget:
+        raise ValueError(f"{where}: sympy needs more than {seconds:g} s for this expression") from None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+        if left > 0:  # an outer timer keeps running
+            signal.setitimer(signal.ITIMER_REAL, max(1e-3, left - (time.monotonic() - t0)))
+
+
+def _defined(e, key: str, expr: str, what: str = "") -> None:
+    """Refuse a sympy result that is a relation or undefined (``zoo``, ``nan``, ``oo``, Dirac deltas)."""
+    import sympy as sp
+
+    of = f" ({what})" if what else ""
+    from sympy.logic.boolalg import BooleanAtom, BooleanFunction
+
+    if not isinstance(e, sp.Expr) or isinstance(e, (BooleanAtom, BooleanFunction)):  # a Symbol is a Boolean too
+        raise ValueError(f"{key} = {expr!r}: not a number-valued expression{of}; a comparison is not a value, "
+                         "use where(condition, a, b)")
+    if e.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+        raise ValueError(f"{key} = {expr!r}: the expression{of} is undefined (a division by zero or an "
+                         "infinite value)")
+    if e.has(sp.DiracDelta):
+        raise ValueError(f"{key} = {expr!r}: {what or 'the expression'} holds a Dirac delta (not differentiable); "
+                         "an exact solution needs two derivatives: use a smooth expression")
+
+
 def _sympify(expr: str, key: str):
     import sympy as sp
 
+    check_expression(expr, key)
     x, y, z = sp.symbols("x y z", real=True)
     text = _clean(expr)
     names = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", text))
@@ -69,9 +196,12 @@ def _sympify(expr: str, key: str):
              "abs": sp.Abs, "where": lambda c, a, b: sp.Piecewise((a, c), (b, True)),
              "minimum": sp.Min, "maximum": sp.Max, "heaviside": sp.Heaviside, "sign": sp.sign}
     try:
-        return sp.sympify(text, locals=local), (x, y, z)
-    except (sp.SympifyError, SyntaxError, TypeError) as err:
+        with _time_budget(SYMPY_SECONDS, key):
+            e = sp.sympify(text, locals=local)
+    except (sp.SympifyError, SyntaxError, TypeError, AttributeError, ZeroDivisionError, OverflowError) as err:
         raise ValueError(f"{key}: cannot parse expression {expr!r}: {err}") from None
+    _defined(e, key, expr)
+    return e, (x, y, z)
 
 
 def _lambdify(e, syms, dim: int) -> Callable[[Array], Array]:
@@ -93,11 +223,12 @@ def expression_function(expr: str | float, key: str, dim: int) -> Callable[[Arra
         val = float(expr)
         return lambda X: np.full(len(np.atleast_2d(X)), val)
     e, syms = _sympify(expr, key)
-    return _lambdify(e, syms, dim)
+    with _time_budget(SYMPY_SECONDS, key):
+        return _lambdify(e, syms, dim)
 
 
 def expression_solution(expr: str, dim: int, mobility: Any = 1.0,
-                        key: str = "exact.solution") -> ExactSolution:
+                        key: str = "[exact] solution") -> ExactSolution:
     """Exact solution from an expression; gradient and ``-div(K grad u)`` symbolically (sympy).
 
     ``mobility`` is a number, an expression, or a list (diagonal ``[k1, k2]`` or full ``[[..], [..]]``
@@ -112,16 +243,22 @@ def expression_solution(expr: str, dim: int, mobility: Any = 1.0,
 
     if isinstance(mobility, list):
         if all(isinstance(r, list) for r in mobility):
-            Km = sp.Matrix([[sym(mobility[a][b], "physics.permeability") for b in range(dim)] for a in range(dim)])
+            Km = sp.Matrix([[sym(mobility[a][b], "[physics] permeability") for b in range(dim)] for a in range(dim)])
         else:
-            Km = sp.diag(*[sym(mobility[a], "physics.permeability") for a in range(dim)])
+            Km = sp.diag(*[sym(mobility[a], "[physics] permeability") for a in range(dim)])
     else:
-        Km = sym(mobility, "physics.permeability") * sp.eye(dim)
-    g = sp.Matrix([sp.diff(e, syms[a]) for a in range(dim)])
-    q = Km * g
-    src = -sum(sp.diff(q[a], syms[a]) for a in range(dim))
-    gf = [_lambdify(g[a], syms, dim) for a in range(dim)]
-    qf = [_lambdify(q[a], syms, dim) for a in range(dim)]
+        Km = sym(mobility, "[physics] permeability") * sp.eye(dim)
+    with _time_budget(SYMPY_SECONDS, f"{key} (with [physics] permeability)"):
+        g = sp.Matrix([sp.diff(e, syms[a]) for a in range(dim)])
+        q = Km * g
+        src = -sum(sp.diff(q[a], syms[a]) for a in range(dim))
+        for a in range(dim):
+            _defined(g[a], key, expr, f"its derivative in {'xyz'[a]}")
+            _defined(q[a], key, expr, f"its flux K grad u, component {'xyz'[a]}")
+        _defined(src, key, expr, "its source -div(K grad u)")
+        gf = [_lambdify(g[a], syms, dim) for a in range(dim)]
+        qf = [_lambdify(q[a], syms, dim) for a in range(dim)]
+        uf, sf = _lambdify(e, syms, dim), _lambdify(src, syms, dim)
 
     def grad(X: Array) -> Array:
         return np.stack([f(X) for f in gf], axis=1)
@@ -130,8 +267,7 @@ def expression_solution(expr: str, dim: int, mobility: Any = 1.0,
         Q = np.stack([f(X) for f in qf], axis=1)
         return np.einsum("ij,ij->i", Q, np.atleast_2d(n)[:, :dim])
 
-    return ExactSolution(u=_lambdify(e, syms, dim), grad=grad, source=_lambdify(src, syms, dim),
-                         flux=flux, description=f"u = {expr}")
+    return ExactSolution(u=uf, grad=grad, source=sf, flux=flux, description=f"u = {expr}")
 
 
 def _cosh_over_sinh(a: Array, b: float) -> Array:

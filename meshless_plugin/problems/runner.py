@@ -202,7 +202,8 @@ def run_scene(scene: Scene, comm: Any = None, prefix: str = "scene_") -> SceneRe
         times.update({k: problem.times[k] for k in ("assemble", "rhs", "setup", "solve")})
         s = problem.solver
         rec["solver"] = {k: s[k] for k in ("iterations", "converged", "reason", "ksp_type", "pc_type",
-                                           "residual_norm")}
+                                           "residual_norm", "true_residual", "residual_tolerance", "max_it",
+                                           "checks", "credible") if k in s}
     finally:
         problem.destroy()
     is_cell = np.asarray(cloud.fields["is_cell"][:n], bool) if "is_cell" in cloud.fields else None

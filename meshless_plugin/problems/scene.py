@@ -15,11 +15,12 @@ Keys (``*`` = required)::
                                centres plus one per boundary face)
                perturbation    fraction of the spacing (default 0.1 for "perturbed")
                seed            integer (default 0)
-               smoothing_factor  f of h = f h_p (default 1.2)
+               smoothing_factor  f of h = f h_p (default 1.2), in (0.5, 4]
                boundary_layer  "faces" (default) | "mirror"; layout "cells" only: one particle per
                                boundary face (unknowns with Dirichlet/Neumann rows), or mirrored ghost
                                cells outside the faces, eliminated (one unknown per cell)
-               rotation        degrees, 2D only (rotated patch of section 4.4.2)
+               rotation        degrees, 2D, task "operator" only (rotated patch of section 4.4.2:
+                               the rotated cloud has no particle on the box's sides to solve with)
     [physics]  permeability    number or numpy expression in x, y, z (default 1); a list (diagonal
                                or full tensor of numbers/expressions); "FILE.npy"; "spe10:KK";
                                "spe10:box:i0:i1:j0:j1:k0:k1" (see problems/permeability.py)
@@ -42,8 +43,14 @@ Keys (``*`` = required)::
                gamma_star_fallback  "keep-nt" (default) | "thesis"
                normalization   "trace-inverse" | "inverse-trace" (default per scheme, see operators)
     [solver]   PETSc options without the leading dash (ksp_type, pc_type, ksp_rtol, ...)
-    [output]   vtu             path of a VTU file with the particle fields (optional)
-               png             path of a PNG picture of the solution and error (optional)
+    [output]   vtu             path of a VTU file with the particle fields (optional, ends in .vtu)
+               png             path of a PNG picture of the solution and error (optional, ends in .png)
+
+Limits checked before anything is built (each refusal names the key and the allowed range): every
+number finite; a box coordinate within +-1e15 and each extent at least 1e-9 of the largest coordinate;
+particle spacings of the directions within a factor :data:`MAX_SPACING_RATIO` of each other; the
+memory the scene needs (:func:`estimate_memory`: particles x neighbours x bytes per pair of the
+method) below the machine's available memory or the caller's ``max_memory``.
 """
 
 from __future__ import annotations
@@ -55,7 +62,15 @@ from typing import Any
 
 from ..io.scenes import SceneFileError, read_scene_toml, shipped_scene_dirs
 
-__all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "scene_dir", "SCHEMA", "SIDES"]
+__all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "scene_dir", "SCHEMA", "SIDES", "estimate_memory",
+           "available_memory", "check_output_paths", "SMOOTHING_RANGE", "MAX_SPACING_RATIO"]
+
+#: allowed ``[particles] smoothing_factor``: lower end excluded (at f = 0.5 the support 2 h reaches no
+#: neighbour of a lattice), upper end included (f = 4: ~200 neighbours in 2D, ~2000 in 3D)
+SMOOTHING_RANGE = (0.5, 4.0)
+#: largest ratio of the particle spacings of two directions (h = f max(spacing): beyond it the short
+#: direction gets hundreds of neighbours per row and the error grows, e.g. n = [3, 1000])
+MAX_SPACING_RATIO = 4.0
 
 SIDES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 SCHEMES = ("m-sph", "m-sph-harmonic", "schwaiger", "brookshaw", "brookshaw-corrected", "mmpfa",
@@ -99,7 +114,7 @@ SCHEMA: dict[str | None, dict[str, tuple[Any, str]]] = {
         "n": ("intlist", "a list of integers >= 2, one per direction"),
         "perturbation": ("fraction", "a number in [0, 0.5)"),
         "seed": (int, "an integer"),
-        "smoothing_factor": ("positive", "a positive number"),
+        "smoothing_factor": ("smoothing", f"a number in ({SMOOTHING_RANGE[0]}, {SMOOTHING_RANGE[1]}]"),
         "rotation": ("number", "a number (degrees)"),
         "boundary_layer": (("faces", "mirror"), "'faces' or 'mirror' (layout 'cells')"),
     },
@@ -119,8 +134,9 @@ SCHEMA: dict[str | None, dict[str, tuple[Any, str]]] = {
                "normalization": (("trace-inverse", "inverse-trace"), "'trace-inverse' or 'inverse-trace'"),
                "diagonal_mean": (("harmonic", "arithmetic"), "'harmonic' (4.70a) or 'arithmetic' (4.70b)"),
                "diagonal_part": (("consistent", "thesis"), "'consistent' or 'thesis'")},
-    "solver": {},  # free PETSc options, checked against PETSc after the solve
-    "output": {"vtu": (str, "a file path"), "png": (str, "a file path")},
+    "solver": {},  # free PETSc options, checked against PETSc before assembly (operators.check_petsc_options)
+    "output": {"vtu": (lambda v: isinstance(v, str) and v.endswith(".vtu"), "a file path ending in .vtu"),
+               "png": (lambda v: isinstance(v, str) and v.endswith(".png"), "a file path ending in .png")},
 }
 
 
@@ -140,6 +156,9 @@ def _check(section: str | None, key: str, value: Any) -> None:
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     elif check == "positive":
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+    elif check == "smoothing":
+        ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+              and SMOOTHING_RANGE[0] < value <= SMOOTHING_RANGE[1])
     elif check == "fraction":
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < 0.5
     elif check == "intlist":
@@ -156,6 +175,147 @@ def _check(section: str | None, key: str, value: Any) -> None:
             and r[1] > r[0] for r in value))
     if not ok:
         raise SceneError(f"{where} = {value!r} is not valid: expected {desc}")
+
+
+def _non_finite(value: Any, where: str) -> str | None:
+    """The key of the first non-finite number inside a scene value (``where`` names ``value``'s key:
+    ``""`` for the whole scene, ``"[physics]"`` for a section), else ``None``."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return where
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for k, v in items:
+        if isinstance(value, list):
+            w = f"{where}[{k}]"
+        elif where == "":
+            w = f"[{k}]" if isinstance(v, dict) else str(k)
+        else:
+            w = f"{where} {k}" if where.startswith("[") and where.endswith("]") and " " not in where else f"{where}.{k}"
+        bad = _non_finite(v, w)
+        if bad:
+            return bad
+    return None
+
+
+def _check_box(box: list[list[float]]) -> None:
+    big = max(max(abs(v) for v in r) for r in box)
+    if big > 1e15:
+        raise SceneError(f"[domain] box = {box!r}: coordinates must lie within +-1e15")
+    for a, (lo, hi) in enumerate(box):
+        if hi - lo < 1e-9 * max(big, 1e-300):
+            raise SceneError(f"[domain] box = {box!r}: direction {a} has extent {hi - lo:g}, less than 1e-9 "
+                             "of the largest coordinate (the particles would coincide in floating point)")
+
+
+def _spacings(box: list[list[float]], n: list[int], layout: str) -> list[float]:
+    return [(hi - lo) / (k if layout == "cells" else k - 1) for (lo, hi), k in zip(box, n)]
+
+
+#: bytes of memory per matrix entry (particle pair): neighbour lists and kernel terms while assembling,
+#: the CSR arrays and PETSc's copy of them, GMRES + BoomerAMG. Measured peak RSS over the import's
+#: (``.w2e``-style runs of ``run_scene``: m-sph 168-219 B, mmpfa/Scheme III 303-441 B, TPFA 704 B per
+#: entry), rounded up by about 1.5-2 so that the estimate errs on the safe side
+BYTES_PER_PAIR = {"isotropic": 400.0, "tensor": 800.0, "reference": 1200.0}
+#: fixed cost of a run (Python, PETSc, numba, dolfinx: ~165 MB measured after the imports) in bytes
+BASE_BYTES = 300e6
+
+
+def estimate_memory(scene: "Scene") -> dict[str, float]:
+    """Memory a box scene needs, from its particle count, neighbours per particle and method.
+
+    ``particles`` is ``prod(n)`` (plus one particle per boundary face for ``layout = "cells"``); the
+    neighbours of a particle are those inside the kernel support ``s h = s f max(spacing)``, about
+    ``c_d (s f max(spacing))^d / prod(spacing)`` with ``c_2 = pi``, ``c_3 = 4 pi / 3`` (the tensor
+    schemes have as many matrix entries, with more work space per entry); the reference methods
+    (TPFA, MPFA-O, FEM) have 9 (2D) or 27 (3D) entries per row at most. Returns ``{"particles", "neighbours",
+    "bytes"}``. A gmsh scene returns ``bytes = 0`` (its size is known only once it is meshed).
+    """
+    from ..kernels import get_kernel
+
+    if scene.is_gmsh:
+        return {"particles": 0.0, "neighbours": 0.0, "bytes": 0.0}
+    p = scene.particles
+    box, n, dim = scene.domain["box"], [int(k) for k in p["n"]], scene.dim
+    npart = float(math.prod(n))
+    if p["layout"] == "cells":
+        npart += 2.0 * sum(math.prod(n) / k for k in n)
+    sp = _spacings(box, n, p["layout"])
+    scheme = scene.method["scheme"]
+    if scheme in REFERENCE:
+        kind, nb = "reference", {2: 9.0, 3: 27.0}.get(dim, 3.0) * (6.0 if scheme == "fem-p2" else 1.0)
+    else:
+        try:
+            s = get_kernel(scene.method["kernel"]).support
+        except (KeyError, ValueError):
+            s = 3.0
+        r = s * float(p["smoothing_factor"]) * max(sp)
+        c = {1: 2.0, 2: math.pi, 3: 4.0 * math.pi / 3.0}[dim]
+        nb = max(1.0, c * r ** dim / math.prod(sp))
+        kind = "tensor" if scheme in MESHLESS_TENSOR else "isotropic"
+    nb = min(nb, npart)
+    return {"particles": npart, "neighbours": nb, "bytes": BASE_BYTES + npart * (nb + 1.0) * BYTES_PER_PAIR[kind]}
+
+
+def available_memory() -> float:
+    """Bytes of memory available on this machine (``MemAvailable`` of /proc/meminfo, else the physical
+    memory, else infinity)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        import os
+
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def _check_memory(scene: "Scene", max_memory: float | None) -> None:
+    est = estimate_memory(scene)
+    limit = available_memory() if max_memory is None else float(max_memory)
+    if est["bytes"] > limit:
+        raise SceneError(
+            f"[particles] n = {list(scene.particles['n'])}, smoothing_factor = {scene.particles['smoothing_factor']}"
+            f": the scene needs about {est['bytes'] / 2**30:.3g} GiB ({est['particles']:.3g} particles x "
+            f"{est['neighbours']:.3g} neighbours, scheme {scene.method['scheme']}), more than the "
+            f"{limit / 2**30:.3g} GiB {'available' if max_memory is None else 'allowed (--max-memory)'}: "
+            "reduce n or smoothing_factor, or raise the limit with --max-memory")
+
+
+def check_output_paths(paths: dict[str, str]) -> str | None:
+    """A message naming the first output (``{"[output] vtu": path, ...}``) that cannot be written,
+    else ``None``: the name must fit the file system's limits, its folder must be a folder (or be
+    creatable) and writable. Checked before the run, so that a long solve does not end in a write
+    error; call it on every rank and pass the result to ``raise_collectively``."""
+    import os
+
+    for key, path in paths.items():
+        if not path:
+            continue
+        p = Path(path)
+        where = f"{key} = {str(path)!r}"
+        try:
+            name_max = os.pathconf(p.parent if p.parent.exists() else ".", "PC_NAME_MAX")
+            path_max = os.pathconf(".", "PC_PATH_MAX")
+        except (OSError, ValueError):
+            name_max, path_max = 255, 4096
+        if len(p.name.encode()) + 16 > name_max:  # + the temporary file's prefix and suffix
+            return f"{where}: the file name is longer than {name_max - 16} bytes"
+        if len(str(p.resolve()).encode()) + 16 > path_max:
+            return f"{where}: the path is longer than {path_max - 16} bytes"
+        if p.is_dir():
+            return f"{where}: is a folder, expected a file path"
+        folder = p.parent
+        while not folder.exists():
+            folder = folder.parent
+        if not folder.is_dir():
+            return f"{where}: {str(folder)!r} is a file, not a folder"
+        if not os.access(folder, os.W_OK | os.X_OK):
+            return f"{where}: the folder {str(folder)!r} is not writable"
+    return None
 
 
 @dataclass
@@ -186,10 +346,24 @@ class Scene:
         return "gmsh" in self.domain
 
 
-def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
-    """Validate a scene dictionary (as read from TOML) and fill in the defaults."""
+def parse_scene(data: dict[str, Any], path: str | None = None, max_memory: float | None = None) -> Scene:
+    """Validate a scene dictionary (as read from TOML) and fill in the defaults.
+
+    ``max_memory`` (bytes) bounds :func:`estimate_memory`; ``None``: the machine's available memory,
+    ``math.inf``: no bound.
+    """
     if not isinstance(data, dict):
         raise SceneError("a scene must be a TOML table")
+    bad = _non_finite(data, "")
+    if bad:
+        raise SceneError(f"{bad}: a number must be finite (not nan or inf)")
+    scene = _parse_scene(data, path)
+    if not scene.is_gmsh:
+        _check_memory(scene, max_memory)
+    return scene
+
+
+def _parse_scene(data: dict[str, Any], path: str | None) -> Scene:
     for key, value in data.items():
         if key in SCHEMA and key is not None:
             if not isinstance(value, dict):
@@ -227,11 +401,18 @@ def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
     if len(data["particles"]["n"]) != dim:
         raise SceneError(f"[particles] n has {len(data['particles']['n'])} entries but [domain] box "
                          f"has {dim} directions")
+    _check_box(data["domain"]["box"])
     task = data.get("task", "solve")
     particles = {"layout": "grid", "seed": 0, "smoothing_factor": 1.2, "rotation": 0.0,
                  **data.get("particles", {})}
     if particles["layout"] == "cells" and any(k < 1 for k in particles["n"]):
         raise SceneError("[particles] n: cells per direction must be >= 1")
+    sp = _spacings(data["domain"]["box"], particles["n"], particles["layout"])
+    if max(sp) > MAX_SPACING_RATIO * min(sp):
+        raise SceneError(f"[particles] n = {list(particles['n'])} on [domain] box = {data['domain']['box']!r}: "
+                         f"the particle spacings {', '.join(f'{v:.3g}' for v in sp)} differ by more than a "
+                         f"factor {MAX_SPACING_RATIO:g} (h = f max(spacing) would give the short direction "
+                         "too many neighbours); choose n in proportion to the box")
     if "boundary_layer" in particles and particles["layout"] != "cells":
         raise SceneError(f"[particles] boundary_layer applies to layout = 'cells', not {particles['layout']!r}")
     particles.setdefault("boundary_layer", "faces")
@@ -243,6 +424,10 @@ def parse_scene(data: dict[str, Any], path: str | None = None) -> Scene:
         raise SceneError("[particles] perturbation is set but layout = 'grid': use layout = 'perturbed'")
     if particles["rotation"] and dim != 2:
         raise SceneError("[particles] rotation is only supported in 2D")
+    if particles["rotation"] and task != "operator":
+        raise SceneError(f"[particles] rotation = {particles['rotation']!r} needs task = 'operator' (the rotated "
+                         "patch of section 4.4.2); a rotated cloud has no particles on the box's sides for the "
+                         "boundary conditions of task = 'solve'")
     exact = dict(data.get("exact", {}))
     boundary = dict(data.get("boundary", {}))
     if task == "solve":

@@ -64,6 +64,8 @@ def load_gmsh_mesh(
     ------
     FileNotFoundError
         If ``path`` does not exist (on every rank).
+    ValueError
+        If gmsh cannot read or mesh the file (on every rank).
     """
     import dolfinx.io.gmshio
     import dolfinx.mesh
@@ -73,18 +75,26 @@ def load_gmsh_mesh(
     raise_collectively(comm, None if p.is_file() else f"gmsh file {p} not found", FileNotFoundError)
     raise_collectively(comm, None if p.suffix in (".geo", ".msh") else f"{p}: expected a .geo or .msh file")
     started = False
+    msg = None
     if comm.rank == 0:
         if not gmsh.isInitialized():
             gmsh.initialize()
             started = True
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.clear()
-        if mesh_size is not None:
-            gmsh.parser.setNumber("lc", [float(mesh_size)])
-        gmsh.merge(str(p))  # merge, not open: open would clear the parser variable lc
-        if p.suffix == ".geo":
-            gmsh.model.mesh.generate(dim)
-            gmsh.model.mesh.setOrder(order)
+        try:
+            if mesh_size is not None:
+                gmsh.parser.setNumber("lc", [float(mesh_size)])
+            gmsh.merge(str(p))  # merge, not open: open would clear the parser variable lc
+            if p.suffix == ".geo":
+                gmsh.model.mesh.generate(dim)
+                gmsh.model.mesh.setOrder(order)
+        except Exception as err:  # gmsh raises a bare Exception for a syntax or meshing error
+            msg = f"gmsh file {p}: gmsh cannot read or mesh it: {err}"
+            gmsh.clear()
+            if started:
+                gmsh.finalize()
+    raise_collectively(comm, msg)  # on every rank, not only on rank 0 (the others would wait)
     try:
         mode = dolfinx.mesh.GhostMode.shared_facet if ghosted else dolfinx.mesh.GhostMode.none
         mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
