@@ -39,7 +39,7 @@ def test_steps_add_up_to_the_total_and_the_exact_solution_is_outside_it(scheme, 
     comm = MPI.COMM_WORLD
     sc = _variant("poisson_source_2d", [9, 9], scheme)
     run_scene(sc, comm)  # warm-up (JIT)
-    delay = 0.25
+    delay = 1.0
     calls = {"exact": 0, "errors": 0}
     real_exact, real_errors = build.exact_solution_of, errors_mod.error_record
 
@@ -62,9 +62,9 @@ def test_steps_add_up_to_the_total_and_the_exact_solution_is_outside_it(scheme, 
     assert sum(t[k] for k in STEPS) == pytest.approx(t["total"], rel=1e-12)  # the steps add up
     assert set(t) == set(STEPS) | {"total", "wall"}
     assert all(t[k] >= 0 for k in STEPS)
-    # both slowed calls lie outside the timed steps: the wall clock holds them, the total does not
+    # both slowed calls lie outside the timed steps: the wall clock holds them, the total does not (had
+    # one been inside a step, wall - total would be about one delay; a 9 x 9 problem takes milliseconds)
     assert t["wall"] - t["total"] >= 2 * delay * 0.95, t
-    assert t["total"] < delay, t  # (a 9 x 9 problem takes milliseconds)
 
 
 def _stencil_error(n, stencil):
