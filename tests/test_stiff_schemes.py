@@ -5,7 +5,6 @@ records of meshless and reference runs."""
 import numpy as np
 import pytest
 from mpi4py import MPI
-from petsc4py import PETSc
 
 from meshless_plugin.operators import create_aij, data_range_diagnostics, matrix_diagnostics
 from meshless_plugin.problems import parse_scene

@@ -11,6 +11,8 @@ r"""Meshless multi-point flux approximation (MMPFA) for full permeability tensor
   (``"arithmetic"``); the off-diagonal part is the divergence (4.71) of the velocity
   ``v_o = -K_o <grad u>`` with the corrected gradient (4.72), assembled as the product of distributed
   matrices ``-D (K_o G)``, which gives the two-ring stencil without a second ghost layer.
+* ``"mmpfa-monotone"``: positive two-point stencils from a linear programme per particle, monotone
+  by construction with a per-row certificate (:mod:`.monotone`).
 * ``"mmpfa-divergence"``: Remark 4.10 / Theorem 4.11: (4.71)-(4.72) applied to the whole tensor,
   ``-D (K G)``. Consistent for any smooth tensor field, but not of two-point form.
 
@@ -60,7 +62,7 @@ from .isotropic import _status_message
 __all__ = ["TENSOR_SCHEMES", "TensorOperator", "assemble_mmpfa", "check_tensor_field", "as_tensor_field"]
 
 TENSOR_SCHEMES = {"mmpfa": jit.SCHEME_III, "mmpfa-scheme-i": jit.SCHEME_I, "mmpfa-scheme-ii": jit.SCHEME_II,
-                  "mmpfa-divergence": jit.SCHEME_DIV}
+                  "mmpfa-divergence": jit.SCHEME_DIV, "mmpfa-monotone": -1}
 
 
 @dataclass
@@ -148,6 +150,11 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
     """
     if scheme not in TENSOR_SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}: choose one of {', '.join(TENSOR_SCHEMES)}")
+    if scheme == "mmpfa-monotone":  # positive LP stencils with a per-row certificate (monotone.py)
+        from .monotone import assemble_monotone
+
+        return assemble_monotone(cloud, K, kernel=kernel, dirichlet=dirichlet, neumann=neumann,
+                                 dirichlet_diagonal=dirichlet_diagonal)
     if diagonal_part not in ("consistent", "thesis"):
         raise ValueError(f"diagonal_part must be 'consistent' or 'thesis', got {diagonal_part!r}")
     if diagonal_mean not in ("harmonic", "arithmetic"):
