@@ -147,7 +147,8 @@ def spe10_layer85(out):
         A.destroy()
         b.destroy()
         rows.append({"method": f"layer 85 {name}", "cells": g.num_cells, "assemble_s": t1 - t0, **info,
-                     "min": comm.allreduce(float(x.min()), op=MPI.MIN), "max": comm.allreduce(float(x.max()), op=MPI.MAX)})
+                     "min": comm.allreduce(float(x.min()), op=MPI.MIN),
+                     "max": comm.allreduce(float(x.max()), op=MPI.MAX)})
     return rows
 
 
@@ -193,7 +194,8 @@ def main():
         ("MPFA-O random-distorted 0.2", "fv", lambda L: run_fv("mpfa r", rnd, assemble_mpfa, L, u2, f2, q2, K2, 2)),
         ("FEM P1 triangles", "fem", lambda L: run_fem("p1", tri, solve_fem, L, u2, f2, q2, 1)),
         ("FEM P2 triangles", "fem", lambda L: run_fem("p2", tri, solve_fem, L, u2, f2, q2, 2)),
-        ("FEM Q1 smooth-distorted", "fem", lambda L: run_fem("q1", lambda n: grid_to_dolfinx(smooth(n), comm), solve_fem, L, u2, f2, q2, 1)),
+        ("FEM Q1 smooth-distorted", "fem",
+         lambda L: run_fem("q1", lambda n: grid_to_dolfinx(smooth(n), comm), solve_fem, L, u2, f2, q2, 1)),
         ("RT0/DG0 triangles (pressure)", "fem", lambda L: run_fem("rt", tri, solve_mixed_rt, L, u2, f2, q2, 1)),
     ]
     results = []
@@ -201,22 +203,27 @@ def main():
         h, e = fun(args.levels)
         results.append({"case": name, "h": h, "errors": e, "rate": rate(h, e)})
     cube = [[0.0, 1.0]] * 3
-    for name, assemble in (("TPFA 3D cartesian, K (4.87)", assemble_tpfa), ("MPFA-O 3D cartesian, K (4.87)", assemble_mpfa)):
-        h, e = run_fv(name, lambda n: create_cartesian_grid(cube, (n, n, n)), assemble, args.levels3d, u3, f3, None, K3, 3)
+    for name, assemble in (("TPFA 3D cartesian, K (4.87)", assemble_tpfa),
+                           ("MPFA-O 3D cartesian, K (4.87)", assemble_mpfa)):
+        h, e = run_fv(name, lambda n: create_cartesian_grid(cube, (n, n, n)), assemble, args.levels3d,
+                      u3, f3, None, K3, 3)
         results.append({"case": name, "h": h, "errors": e, "rate": rate(h, e)})
     spe = spe10_layer85(args.out)
     if args.spe10_box:
         spe.append(spe10_box(args.spe10_box))
     if comm.rank == 0:
-        print(f"{'case':34s} " + " ".join(f"{'err h=1/' + str(round(1 / x)):>14s}" for x in results[0]["h"]) + "   rate")
+        heads = " ".join(f"{'err h=1/' + str(round(1 / x)):>14s}" for x in results[0]["h"])
+        print(f"{'case':34s} " + heads + "   rate")
         for r in results:
             print(f"{r['case']:34s} " + " ".join(f"{v:14.4e}" for v in r["errors"]) + f"   {r['rate']:5.2f}")
         for r in spe:
             print(f"SPE10 {r['method']}: {r['cells']} cells, {r['iterations']} iterations, "
-                  f"assemble {r['assemble_s']:.2f} s, solve {r['solve_time']:.2f} s, u in [{r['min']:.3f}, {r['max']:.3f}]")
+                  f"assemble {r['assemble_s']:.2f} s, solve {r['solve_time']:.2f} s, "
+                  f"u in [{r['min']:.3f}, {r['max']:.3f}]")
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "convergence.json").write_text(json.dumps({"ranks": comm.size, "cases": results, "spe10": spe}, indent=1))
+        record = {"ranks": comm.size, "cases": results, "spe10": spe}
+        (out / "convergence.json").write_text(json.dumps(record, indent=1))
         print(f"wrote {out / 'convergence.json'}")
 
 

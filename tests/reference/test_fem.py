@@ -32,7 +32,10 @@ def _rate(h, e):
 def test_p1_linear_exact_full_tensor(kind):
     u, q_for = P.linear([1.0, -2.0])
     K = P.K_FULL
-    mesh = _tri(5) if kind == "triangles" else grid_to_dolfinx(create_distorted_grid([[0, 1], [0, 1]], (5, 5), 0.25, seed=3), comm)
+    if kind == "triangles":
+        mesh = _tri(5)
+    else:
+        mesh = grid_to_dolfinx(create_distorted_grid([[0, 1], [0, 1]], (5, 5), 0.25, seed=3), comm)
     r = solve_fem(mesh, K, {"xmin": u, "xmax": u, "ymin": u}, {"ymax": q_for(K)}, None, degree=1,
                   petsc_options_prefix="test_fem_lin_")
     err = comm.allreduce(np.abs(r.cell_values - u(r.cell_centres)).max(initial=0.0), op=MPI.MAX)

@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from meshless_plugin.reference.grids import SIDE_NAMES, create_cartesian_grid, create_distorted_grid, grid_to_dolfinx
+from meshless_plugin.reference.grids import (
+    SIDE_NAMES,
+    create_cartesian_grid,
+    create_distorted_grid,
+    grid_to_dolfinx,
+)
 
 GRIDS = [
     lambda: create_cartesian_grid([[0, 1], [0, 2]], (3, 4)),
@@ -38,7 +43,8 @@ def test_geometry_identities(make):
     if g.dim == 2:
         div = np.zeros(g.num_cells)
         np.add.at(div, g.face_cells[:, 0], np.einsum("fi,fi->f", g.face_centres, g.face_area_vectors))
-        np.add.at(div, g.face_cells[inner, 1], -np.einsum("fi,fi->f", g.face_centres[inner], g.face_area_vectors[inner]))
+        flux = np.einsum("fi,fi->f", g.face_centres[inner], g.face_area_vectors[inner])
+        np.add.at(div, g.face_cells[inner, 1], -flux)
         assert np.allclose(div, 2 * g.volumes)
 
 

@@ -5,7 +5,12 @@ import pytest
 from mpi4py import MPI
 
 from meshless_plugin.cloud import ownership_range
-from meshless_plugin.reference.grids import SIDE_NAMES, create_cartesian_grid, create_distorted_grid, grid_to_dolfinx
+from meshless_plugin.reference.grids import (
+    SIDE_NAMES,
+    create_cartesian_grid,
+    create_distorted_grid,
+    grid_to_dolfinx,
+)
 from meshless_plugin.reference.solve import solve_system
 from meshless_plugin.reference.tpfa import assemble_tpfa
 
