@@ -34,13 +34,21 @@ def _save(fig: Any, path: str) -> None:
 
 
 def plot_particle_field(path: str, cloud: Any, values: np.ndarray, title: str = "",
-                        error: np.ndarray | None = None) -> None:
+                        error: np.ndarray | None = None, mask: np.ndarray | None = None) -> None:
     """Picture of a 2D particle field (and of its signed error ``u_h - u`` on a diverging map centred
-    at 0), gathered on and written by rank 0; a path that cannot be written raises ``ValueError`` on
-    every rank."""
-    x = cloud.gather_owned(cloud.x, root=0)
-    v = cloud.gather_owned(np.asarray(values), root=0)
-    e = cloud.gather_owned(np.asarray(error), root=0) if error is not None else None
+    at 0), gathered on and written by rank 0; grid data (particles on a full lattice) drawn as an
+    image. ``mask`` (owned particles) keeps only some, e.g. the cells of a cell layout. A path that
+    cannot be written raises ``ValueError`` on every rank."""
+    n = cloud.n_owned
+    keep = np.ones(n, bool) if mask is None else np.asarray(mask, bool)[:n]
+
+    def gather(a: np.ndarray) -> np.ndarray:
+        parts = cloud.comm.gather(np.asarray(a)[:n][keep], root=0)
+        return np.concatenate(parts, axis=0) if parts is not None else np.zeros(0)
+
+    x = gather(cloud.x)
+    v = gather(np.asarray(values))
+    e = gather(np.asarray(error)) if error is not None else None
     msg = None
     if cloud.comm.rank == 0:
         try:

@@ -292,14 +292,15 @@ def run_comparison(scenes: list[str], out: str, levels: int | None = None, quick
         rec["reference_run"] = "solution" not in sc.exact and method == "tpfa"
         records.append(rec)
         if res.cloud is not None and res.solution is not None and res.cloud.dim == 2:
-            finest[scene.name] = (res.cloud, res.solution, sc)
+            finest[scene.name] = (res.cloud, res.solution, sc, rec["n_dofs"])
     if bar:
         bar.close()
-    for name, (cloud, uh, sc) in finest.items():
+    for name, (cloud, uh, sc, n_dofs) in finest.items():
         ex = exact_solution_of(sc) if "solution" in sc.exact else None
         err = uh - ex.u(cloud.x[: cloud.n_owned]) if ex is not None else None
+        cells = cloud.fields["is_cell"][: cloud.n_owned] if "is_cell" in cloud.fields else None
         plot_particle_field(str(outdir / f"{name}_field.png"), cloud, uh,
-                            title=f"{name}: {sc.method['scheme']}, {cloud.n_global} unknowns", error=err)
+                            title=f"{name}: {sc.method['scheme']}, {n_dofs} unknowns", error=err, mask=cells)
     elapsed = time.perf_counter() - t_run
     if comm.rank == 0:
         _write_report(outdir, _same_shape(records), comm.size, skipped, elapsed, quick, budget, repeats)
@@ -389,7 +390,8 @@ def _write_report(outdir: Path, records: list[dict], nranks: int, skipped: list[
                          f"{c['meshless'] or '- (b)'} | {_sig(c['meshless_time'])} | {_sig(c['ratio'])} |")
     lines += ["", "(a) no method reaches the target on this path. (b) no meshless scheme reaches it (or none "
               "applies). On the SPE10 scenes the error is the difference from TPFA on the same cells, so "
-              "TPFA itself is not ranked.", "",
+              "TPFA itself is not ranked, and a method that is TPFA's linear system (named under the "
+              "problem) reaches every target.", "",
               "## How it was measured", "",
               "* Error (problems/errors.py): l2_rel = ||u_h - u|| / ||u||, the discrete L2 norm at each "
               "method's own unknowns with their control volumes (particle volume, cell volume, lumped FEM "
@@ -441,6 +443,14 @@ def _write_report(outdir: Path, records: list[dict], nranks: int, skipped: list[
             lines.append("| " + " | ".join(cells) + " |")
         lines += ["", "'-': the metric does not apply ((4.81) where min |u| <= 1e-2 max |u|, l2_rel_fem for "
                   "non-FEM methods, (c) a failed run).", ""]
+        if ok:
+            big = max(ok, key=lambda r: r["n_dofs"])
+            lines += [f"Largest run: {big['n_dofs']} unknowns ({big['label']}, total {_sig(big['times']['total'])} s).",
+                      ""]
+        same = sorted({r["label"] for r in ok if vs_ref and not r.get("reference_run")
+                       and (r["error"].get("l2_rel") or 1.0) < 1e-8})
+        if same:
+            lines += [f"Equal to TPFA to 1e-8 (the same linear system on these cells): {', '.join(same)}.", ""]
         stop = [s for s in skipped if s["scene"] == name]
         if stop:
             lines += ["Stopped refining (predicted time over the budget): " + "; ".join(
