@@ -18,11 +18,13 @@ from __future__ import annotations
 import contextlib
 import logging
 import re
+import time
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from .._parallel import raise_collectively
@@ -173,11 +175,15 @@ class PCBase:
     _prefix = ""
     _owned: tuple[str, ...] = ()
     needs_python_pmat = False
+    #: the options of the PC, relative to its prefix: ``(name, default, description)``; listed by
+    #: ``-help`` (see :meth:`setFromOptions`) and checked against the code by tests/pc/test_defaults.py
+    OPTIONS: tuple[tuple[str, Any, str], ...] = ()
 
     def __init__(self, **appctx: Any) -> None:
         self.appctx: dict[str, Any] = dict(appctx)
         self.initialized = False
         self.setup_count = 0
+        self.setup_time = 0.0
         self._pattern_state: tuple[Any, int] | None = None
 
     # -- data ---------------------------------------------------------------
@@ -193,8 +199,46 @@ class PCBase:
     def options(self, pc: PETSc.PC) -> PETSc.Options:
         return PETSc.Options(self.prefix(pc))
 
+    @classmethod
+    def option_help(cls, prefix: str = "", options: PETSc.Options | None = None) -> list[str]:
+        """The ``-help`` lines of the options of this PC under ``prefix`` (with the PC's own prefix),
+        in PETSc's format ``-name <now value : formerly default>: description``."""
+        opts = options if options is not None else PETSc.Options()
+        lines = [f"{cls.__name__} options ({prefix}{cls._prefix}*, meshless_plugin.pc):"]
+        for name, default, text in cls.OPTIONS:
+            full = f"{prefix}{cls._prefix}{name}"
+            now = opts.getString(full, None) if opts.hasName(full) else default
+            lines.append(f"  -{full} <now {now} : formerly {default}>: {text}")
+        return lines
+
     # -- PETSc entry points ------------------------------------------------
+    def setFromOptions(self, pc: PETSc.PC) -> None:
+        """Called by ``PCSetFromOptions``: with ``-help`` print the options of this PC and their defaults."""
+        opts = PETSc.Options()
+        if opts.hasName("help"):
+            PETSc.Sys.Print("\n".join(self.option_help(pc.getOptionsPrefix() or "", opts)), comm=pc.comm)
+
     def setUp(self, pc: PETSc.PC) -> None:
+        t0 = time.perf_counter()
+        self._setUp(pc)
+        self.setup_time = pc.comm.tompi4py().allreduce(time.perf_counter() - t0, op=MPI.MAX)
+
+    def levels(self) -> list[tuple[int, int]]:
+        """``(rows, nonzeros)`` of the operator of every level, finest first (empty before set-up)."""
+        return []
+
+    def summary(self) -> str:
+        """Levels, coarse size, operator complexity (sum of the levels' nonzeros over the fine ones) and
+        the last set-up time: the line ``-pc_view`` prints for every PC of :mod:`meshless_plugin.pc`."""
+        lv = self.levels()
+        if not lv:
+            return "not set up"
+        cx = sum(nz for _, nz in lv) / max(lv[0][1], 1)
+        sizes = " -> ".join(str(n) for n, _ in lv)
+        return (f"levels {len(lv)} ({sizes}), coarse size {lv[-1][0]}, operator complexity {cx:.3f}, "
+                f"set-up {self.setup_time:.3g} s")
+
+    def _setUp(self, pc: PETSc.PC) -> None:
         A, P_mat = pc.getOperators()
         if self.needs_python_pmat and P_mat.getType() != "python":
             raise ValueError(f"{type(self).__name__} needs a Python-type preconditioning matrix")
@@ -226,6 +270,7 @@ class PCBase:
         if viewer is None:
             return
         viewer.printfASCII(f"{type(self).__name__}: {self.describe()}\n")
+        viewer.printfASCII(f"  {self.summary()}\n")
 
     def describe(self) -> str:
         return "not set up" if not self.initialized else ""

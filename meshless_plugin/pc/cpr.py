@@ -174,6 +174,12 @@ class CPRPC(PCBase):
     """
 
     _prefix = "cpr_"
+    OPTIONS = (
+        ("ordering", "interlaced", "interlaced (pressure first in each cell) or contiguous (all pressures first)"),
+        ("block_size", 2, "unknowns per cell (the quasi-IMPES weights (5.3) need 2)"),
+        ("pressure_pc_type", "hypre", "pressure-stage PC (gamg without hypre), options under cpr_pressure_"),
+        ("pc_type", "ilu", "second stage M_2 (bjacobi ILU(0) in parallel), options under this prefix"),
+    )
     _owned = ("_is_p", "_is_s", "_App", "_q", "_ppc", "_m2", "_rp", "_xp", "_xs", "_z", "_w", "_s_of_p",
               "_sc")
 
@@ -259,6 +265,12 @@ class CPRPC(PCBase):
         self._m2.apply(self._w, y)
         y.axpy(1.0, self._z)  # Algorithm 1, line 5
 
+    def levels(self) -> list[tuple[int, int]]:
+        if not self.initialized or self._App is None:
+            return []
+        A = self._m2.getOperators()[1]
+        return [(M.getSize()[0], int(M.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"])) for M in (A, self._App)]
+
     def describe(self) -> str:
         if not self.initialized or self._App is None:
             return "not set up"
@@ -269,6 +281,7 @@ class CPRPC(PCBase):
         if viewer is None:
             return
         viewer.printfASCII(f"CPRPC (Algorithm 1, quasi-IMPES (5.3)): {self.describe()}\n")
+        viewer.printfASCII(f"  {self.summary()} (block system -> pressure system)\n")
         if self.initialized:
             viewer.pushASCIITab()
             viewer.printfASCII("pressure stage:\n")

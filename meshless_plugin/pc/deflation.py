@@ -29,6 +29,7 @@ from petsc4py import PETSc
 
 from .._parallel import gather_dense, local_csr, raise_collectively
 from .base import PCBase
+from .clusters import strong_clusters
 from .coarse import check_coarse_solver, create_coarse_solver
 from .partition import PARTITION_WEIGHTS, partition_graph
 from .spaces import (
@@ -50,9 +51,15 @@ from .transfer import (
 
 logger = logging.getLogger(__name__)
 
+
+def default_inner_pc() -> str:
+    """The default inner preconditioner: BoomerAMG when PETSc has hypre, else GAMG."""
+    return "hypre" if PETSc.Sys.hasExternalPackage("hypre") else "gamg"
+
 __all__ = ["SPACE_NAMES", "DeflationPC", "build_deflation_space", "coarse_points_from_options"]
 
-SPACE_NAMES = ("meshless", "subdomain", "levelset", "subdomain_levelset", "physics", "physics_complement")
+SPACE_NAMES = ("auto", "clusters", "meshless", "subdomain", "levelset", "subdomain_levelset", "physics",
+               "physics_complement")
 VARIANTS = ("adef2", "adef1", "bnn", "petsc")
 PARTITION_METHODS = ("lattice", "kmeans", "metis")
 
@@ -87,13 +94,20 @@ def build_deflation_space(
     meshless_option: str = "I",
     partition: str = "lattice",
     partition_weights: str = "coefficient",
+    cluster_threshold: float = 10.0,
+    cluster_min_size: int = 2,
 ) -> PETSc.Mat:
     """Deflation space from names (comma-separated for a mixed set ``[Z1 Z2 ...]``).
 
     ``meshless`` (Eq. (5.40), option ``meshless_option`` with the prolongation of
     :func:`~meshless_plugin.pc.transfer.build_prolongation`), ``subdomain`` (Eq. (5.24), ``n_parts``
     parts), ``levelset`` / ``subdomain_levelset`` (bands of ``log10(coefficient)``), ``physics``
-    (one vector per label), ``physics_complement`` (the same plus the rest of the domain).
+    (one vector per label), ``physics_complement`` (the same plus the rest of the domain),
+    ``clusters`` (one vector per connected cluster of strong couplings of ``A``, or of high
+    ``coefficient`` cells when given: :func:`~meshless_plugin.pc.clusters.strong_clusters` with
+    ``cluster_threshold`` and ``cluster_min_size``; the constant vector when there is no cluster),
+    ``auto`` (``physics`` when labels are given, else ``clusters``: needs neither labels nor
+    coordinates).
     The subdomains come from ``partition``: ``lattice``/``kmeans`` boxes or Voronoi cells of the
     coordinates (:func:`~meshless_plugin.pc.transfer.partition_points`), or ``metis``, a graph
     partition of ``A`` (:func:`~meshless_plugin.pc.partition.partition_graph`, edge weights
@@ -123,7 +137,14 @@ def build_deflation_space(
 
     blocks = []
     for name in names:
-        if name == "meshless":
+        if name == "auto":
+            name = "physics" if labels is not None else "clusters"
+        if name == "clusters":
+            lab = strong_clusters(A, coefficient, threshold=cluster_threshold, min_size=cluster_min_size)
+            if comm.allreduce(int(lab.max()) if lab.size else -1, op=MPI.MAX) < 0:
+                lab = np.zeros_like(lab)  # no structure: the constant vector
+            blocks.append(physics_vectors(lab, comm))
+        elif name == "meshless":
             X = need("coordinates", coordinates, name)
             Y = coarse_points_from_options(X, n_coarse, coarse_points, comm)
             P = build_prolongation(X, Y, comm, order=order, h_factor=h_factor, kernel=kernel)
@@ -168,15 +189,17 @@ class DeflationPC(PCBase):
     -----
     Options, relative to ``<pc prefix>deflation_``:
 
-    - ``space`` (``meshless``; comma-separated names for a mixed set, see
+    - ``space`` (``auto``: physics with labels, else clusters of strong couplings derived from the
+      matrix (or the coefficient); comma-separated names for a mixed set, see
       :func:`build_deflation_space`), ``n_coarse`` (64), ``n_parts``, ``coarse_points``
       (``lattice``/``kmeans``/``subdomain``), ``order`` (1), ``h_factor`` (1.0), ``kernel``
       (``cubic``), ``n_levels`` (2), ``meshless_option`` (``I``, ``IV``, ``V``), ``partition``
       (subdomains of ``subdomain``/``subdomain_levelset``: ``lattice`` (default), ``kmeans`` or
-      ``metis``) and ``partition_weights`` (METIS edge weights: ``coefficient`` (default) or ``none``);
+      ``metis``), ``partition_weights`` (METIS edge weights: ``coefficient`` (default) or ``none``),
+      ``cluster_threshold`` (10) and ``cluster_min_size`` (2) of the ``clusters`` space;
     - ``variant``: ``bnn`` (default), ``adef2``, ``adef1``, ``petsc`` (PCDEFLATION with ``W = Z``);
-    - the inner preconditioner ``M``: ``pc_type`` etc. (default ``sor``), e.g.
-      ``-deflation_pc_type hypre``;
+    - the inner preconditioner ``M``: ``pc_type`` etc. (default ``hypre`` BoomerAMG, GAMG without
+      hypre), e.g. ``-deflation_pc_type gamg``;
     - the coarse solver for ``E``: ``coarse_ksp_type``/``coarse_pc_type`` (``preonly``/``lu``,
       MUMPS in parallel);
     - ``reuse_inner`` (false): keep the inner PC of the first set-up when the operator values
@@ -203,6 +226,34 @@ class DeflationPC(PCBase):
     """
 
     _prefix = "deflation_"
+    OPTIONS = (
+        ("space", "auto", "deflation space: auto (physics with labels, else clusters), clusters, physics, "
+                          "physics_complement, meshless, subdomain, levelset, subdomain_levelset; "
+                          "comma-separated for a mixed set"),
+        ("cluster_threshold", 10.0, "clusters: a coupling is strong at this many times the median one"),
+        ("cluster_min_size", 2, "clusters: fewest unknowns of a cluster"),
+        ("n_coarse", 64, "meshless space: number of coarse points"),
+        ("n_parts", "n_coarse", "subdomain spaces: number of parts"),
+        ("coarse_points", "lattice", "meshless space: lattice, kmeans or subdomain"),
+        ("order", 1, "meshless space: order of the prolongation (5.32)/(5.33)"),
+        ("h_factor", 1.0, "meshless space: support radius in coarse spacings"),
+        ("kernel", "cubic", "meshless space: kernel"),
+        ("n_levels", 2, "level-set spaces: bands of log10(coefficient)"),
+        ("meshless_option", "I", "meshless space: option I, IV or V of (5.40)"),
+        ("partition", "lattice", "subdomain spaces: lattice, kmeans or metis"),
+        ("partition_weights", "coefficient", "metis edge weights: coefficient or none"),
+        ("variant", "bnn", "bnn (symmetric, CG), adef2, adef1 or petsc (PCDEFLATION)"),
+        ("pc_type", "hypre", "inner preconditioner M (gamg without hypre); its options under this prefix"),
+        ("reuse_inner", False, "keep the inner PC of the first set-up over a sequence"),
+        ("inner_lag", 1, "set the inner PC up every k-th matrix (0: first only; 0 with reuse_inner)"),
+        ("inner_rebuild_ratio", 0.0, "set the inner PC up again when a solve needs r times the iterations"),
+        ("inner_copy", "auto", "inner PC on a private copy of the operator (auto: for GAMG once needed)"),
+        ("symmetric", "detected", "use A Z for A^T Z (default: MatIsSymmetricKnown, else checked on Z)"),
+        ("rank_tol", 1e-10, "a space with numerically dependent columns is an error"),
+        ("coarse_dense_max", 1000, "up to this many columns E is factorised densely on every rank"),
+        ("coarse_ksp_type", "preonly", "coarse solver of E = Z^T A Z (beyond coarse_dense_max)"),
+        ("coarse_pc_type", "lu", "coarse PC (MUMPS in parallel)"),
+    )
     _owned = ("_Z", "_AZ", "_E", "_coarse", "_inner", "_cv", "_cv2", "_w", "_t", "_Ain", "_AtZ", "_cv3",
               "_toall", "_cfull", "_cols_is", "_rows_is", "_sub", "_subvec")
     #: zero-pivot test of ``E``: a pivot ``|U_jj|`` at most this times ``sum_i |A_ii| Z_ij^2`` (the
@@ -224,7 +275,7 @@ class DeflationPC(PCBase):
         X = self.get(pc, "coordinates")
         self.space_builds += 1
         return build_deflation_space(
-            o.getString("space", "meshless"),
+            o.getString("space", "auto"),
             A,
             coordinates=X,
             labels=self.get(pc, "labels"),
@@ -239,6 +290,8 @@ class DeflationPC(PCBase):
             meshless_option=o.getString("meshless_option", "I"),
             partition=o.getString("partition", "lattice"),
             partition_weights=o.getString("partition_weights", "coefficient"),
+            cluster_threshold=o.getReal("cluster_threshold", 10.0),
+            cluster_min_size=o.getInt("cluster_min_size", 2),
         )
 
     def initialize(self, pc: PETSc.PC) -> None:
@@ -287,7 +340,7 @@ class DeflationPC(PCBase):
             self._E = self._AZ = self._coarse = None
             self._cv = self._cv2 = self._w = self._t = None
             return
-        self._inner.setType("sor")
+        self._inner.setType(default_inner_pc())
         self._inner.setFromOptions()
         # a PC which can reuse its set-up on the same matrix (GAMG: -pc_gamg_reuse_interpolation)
         # must see one matrix with one nonzero pattern through the whole sequence: with
@@ -561,6 +614,13 @@ class DeflationPC(PCBase):
             c = self._Q(w, transpose=True)
             self._Z.multAdd(c, t, y)
 
+    def levels(self) -> list[tuple[int, int]]:
+        if not self.initialized or self._Z is None:
+            return []
+        nnz = int(self._inner.getOperators()[1].getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"])
+        d = self._Z.getSize()[1]  # E is dense (d x d)
+        return [(self._Z.getSize()[0], nnz), (d, d * d)]
+
     def describe(self) -> str:
         if not self.initialized or self._Z is None:
             return "not set up"
@@ -572,6 +632,7 @@ class DeflationPC(PCBase):
         if viewer is None:
             return
         viewer.printfASCII(f"DeflationPC (Eq. (5.16)-(5.23)): {self.describe()}\n")
+        viewer.printfASCII(f"  {self.summary()} (the inner PC's own levels below)\n")
         if self.initialized and self._inner is not None:
             viewer.pushASCIITab()
             viewer.printfASCII("inner preconditioner M:\n")

@@ -71,7 +71,9 @@ class MultiscalePC(PCBase):
       for the options with ``W^R``: ``h_fine`` (``h_F``), ``restriction_order`` (0: (5.35), 1:
       the first-order (5.36)-(5.37));
     - smoothing: ``pre_smooth`` / ``post_smooth`` (1 / 1 sweeps), smoother PC ``pc_type``
-      (default ``sor``; e.g. ``-ms_pc_type ilu -ms_pc_factor_levels 1``);
+      (default ``sor``; ``-ms_pc_type bjacobi``, ILU(0) per rank, takes 91 CG iterations against
+      SOR's 145 on the 48 x 48 islands at 1e6, but right-preconditioned GMRES with it stalls at an
+      error of 3e-6 on the 32 x 32 islands at 1e6);
     - coarse solver: ``coarse_ksp_type``, ``coarse_pc_type`` (``preonly``/``lu``, MUMPS in
       parallel; an inner iterative KSP is allowed).
 
@@ -80,6 +82,25 @@ class MultiscalePC(PCBase):
     """
 
     _prefix = "ms_"
+    OPTIONS = (
+        ("n_coarse", "N / coarse_ratio", "number of coarse points (at least 4)"),
+        ("coarse_ratio", 64, "fine points per coarse point when n_coarse is not given"),
+        ("coarse_points", "lattice", "lattice, kmeans or subdomain"),
+        ("order", 1, "prolongation: 1 Eq. (5.33), 0 Eq. (5.32)"),
+        ("h_factor", 1.0, "support radius h_C in coarse spacings"),
+        ("kernel", "cubic", "kernel of the prolongation"),
+        ("transfer", "I", "transfer option I..VII of (5.38)"),
+        ("smooth_basis", 0, "MsRSB smoothing iterations of the basis (5.25)-(5.27)"),
+        ("omega", 2.0 / 3.0, "Jacobi weight of the basis smoothing"),
+        ("h_fine", 0.0, "h_F of the restriction W^R (options with W^R; 0: 1.2 fine spacings)"),
+        ("restriction_order", 0, "0: (5.35), 1: first order (5.36)-(5.37)"),
+        ("pre_smooth", 1, "smoothing sweeps before the coarse correction"),
+        ("post_smooth", 1, "smoothing sweeps after the coarse correction"),
+        ("resmooth", False, "rebuild the smoothed basis when the operator values change"),
+        ("pc_type", "sor", "smoother PC; its options under this prefix (e.g. -ms_pc_type bjacobi)"),
+        ("coarse_ksp_type", "preonly", "coarse solver of A_C = R A P"),
+        ("coarse_pc_type", "lu", "coarse PC (MUMPS in parallel)"),
+    )
     _owned = ("_P", "_R", "_Ac", "_coarse", "_smoother", "_cr", "_cx", "_res", "_tmp")
 
     def __init__(self, **appctx: Any) -> None:
@@ -217,6 +238,13 @@ class MultiscalePC(PCBase):
         self._coarse_correction(A, x, y, first, transpose=True)
         self._smooth(A, x, y, self.nu1, False, transpose=True)
 
+    def levels(self) -> list[tuple[int, int]]:
+        if not self.initialized or self._P is None:
+            return []
+        A = self._smoother.getOperators()[1]
+        nz = [int(M.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"]) for M in (A, self._Ac)]
+        return [(A.getSize()[0], nz[0]), (self._Ac.getSize()[0], nz[1])]
+
     def describe(self) -> str:
         if not self.initialized or self._P is None:
             return "not set up"
@@ -229,6 +257,7 @@ class MultiscalePC(PCBase):
         if viewer is None:
             return
         viewer.printfASCII(f"{type(self).__name__} (MsMBM, Eq. (5.50)-(5.51)): {self.describe()}\n")
+        viewer.printfASCII(f"  {self.summary()}\n")
         if self.initialized:
             viewer.pushASCIITab()
             viewer.printfASCII("smoother:\n")
@@ -250,7 +279,8 @@ class ADMMSPC(MultiscalePC):
     Notes
     -----
     Options relative to ``<pc prefix>admms_``: ``variant`` (``decoupled`` (5.44), ``mixed``
-    (5.45)-(5.47), ``fully`` (5.41)-(5.42)), ``space`` and its parameters (as for
+    (5.45)-(5.47), ``fully`` (5.41)-(5.42)), ``space`` (default ``auto``: physics with labels,
+    else one vector per cluster of strong couplings of the matrix: no labels needed) and its parameters (as for
     :class:`~meshless_plugin.pc.DeflationPC`, e.g. ``n_parts``, ``partition`` = ``lattice`` /
     ``kmeans`` / ``metis``, ``partition_weights``), plus everything of
     :class:`MultiscalePC` under the same prefix (``n_coarse``, ``pre_smooth``, ``pc_type``, ...).
@@ -266,6 +296,20 @@ class ADMMSPC(MultiscalePC):
     """
 
     _prefix = "admms_"
+    OPTIONS = MultiscalePC.OPTIONS + (
+        ("variant", "decoupled", "decoupled (5.44), mixed (5.45)-(5.47) or fully (5.41)-(5.42)"),
+        ("space", "auto", "fine deflation space (as -deflation_space; auto: physics with labels, else "
+                          "clusters of strong couplings, no labels needed)"),
+        ("cluster_threshold", 10.0, "clusters: a coupling is strong at this many times the median one"),
+        ("cluster_min_size", 2, "clusters: fewest unknowns of a cluster"),
+        ("n_parts", 16, "subdomain spaces: number of parts"),
+        ("n_levels", 2, "level-set spaces: bands of log10(coefficient)"),
+        ("partition", "lattice", "subdomain spaces: lattice, kmeans or metis"),
+        ("partition_weights", "coefficient", "metis edge weights: coefficient or none"),
+        ("rank_tol", 1e-10, "a space with numerically dependent columns is an error"),
+        ("deflation_level", "coarse", "decoupled: coarse (5.44 as printed) or fine"),
+        ("coarse_rank_tol", 1e-3, "R Z keeps columns at this relative distance from the others"),
+    )
     _owned = MultiscalePC._owned + ("_Zf", "_Zc", "_D", "_dsolver", "_dv1", "_dv2", "_cx2", "_AZf")
 
     def __init__(self, Z: PETSc.Mat | None = None, **appctx: Any) -> None:
@@ -277,12 +321,14 @@ class ADMMSPC(MultiscalePC):
             return Z.copy()
         o = self.options(pc)
         return build_deflation_space(
-            o.getString("space", "physics"), A,
+            o.getString("space", "auto"), A,
             coordinates=self.get(pc, "coordinates"), labels=self.get(pc, "labels"),
             coefficient=self.get(pc, "coefficient"),
             n_coarse=o.getInt("n_parts", 16), n_parts=o.getInt("n_parts", 16),
             n_levels=o.getInt("n_levels", 2), partition=o.getString("partition", "lattice"),
             partition_weights=o.getString("partition_weights", "coefficient"),
+            cluster_threshold=o.getReal("cluster_threshold", 10.0),
+            cluster_min_size=o.getInt("cluster_min_size", 2),
         )
 
     def initialize(self, pc: PETSc.PC) -> None:

@@ -22,7 +22,8 @@ comm = MPI.COMM_WORLD
 PY = {"pc_type": "python"}
 DEFL = {**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC", "deflation_space": "physics",
         "deflation_pc_type": "hypre"}
-DEFL_SOR = {**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC", "deflation_space": "physics"}
+DEFL_SOR = {**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC", "deflation_space": "physics",
+            "deflation_pc_type": "sor"}
 MSMBM = {**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "bjacobi"}
 KSP_OF = {"tpfa": "cg", "fem": "cg", "sph": "gmres"}
 

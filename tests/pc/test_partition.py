@@ -112,7 +112,7 @@ def _deflation_its(pr, extra):
     prefix = "tpart_"
     opts = PETSc.Options()
     full = {"pc_type": "python", "pc_python_type": "meshless_plugin.pc.DeflationPC",
-            "deflation_space": "subdomain", **extra}
+            "deflation_space": "subdomain", "deflation_pc_type": "sor", **extra}
     for k, v in full.items():
         opts[prefix + k] = v
     ksp = PETSc.KSP().create(comm=pr.A.getComm())

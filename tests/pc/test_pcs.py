@@ -92,14 +92,14 @@ def data_of(pr):
 PY = {"pc_type": "python"}
 CASES = {
     "deflation-physics-sor": ({**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC",
-                               "deflation_space": "physics"}, "cg", 120),
+                               "deflation_space": "physics", "deflation_pc_type": "sor"}, "cg", 120),
     "deflation-meshless-physics-hypre": ({**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC",
                                           "deflation_space": "physics,meshless", "deflation_n_coarse": 16,
                                           "deflation_pc_type": "hypre"}, "cg", 15),
     "deflation-adef2-gmres": ({**PY, "pc_python_type": "meshless_plugin.pc.DeflationPC",
                                "deflation_space": "physics,subdomain", "deflation_n_parts": 16,
-                               "deflation_variant": "adef2"}, "gmres", 150),
-    "msmbm-sor": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC"}, "cg", 200),
+                               "deflation_variant": "adef2", "deflation_pc_type": "sor"}, "gmres", 150),
+    "msmbm-sor": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "sor"}, "cg", 200),
     "msmbm-ilu": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_pc_type": "bjacobi"},
                   "cg", 150),
     "msmbm-rsb": ({**PY, "pc_python_type": "meshless_plugin.pc.MultiscalePC", "ms_smooth_basis": 5,
@@ -216,10 +216,14 @@ def test_missing_coordinates_raise(islands):
 
 
 def test_transpose_application(islands):
-    """``applyTranspose`` is the adjoint of ``apply``: (M^T u, v) = (u, M v)."""
+    """``applyTranspose`` is the adjoint of ``apply``: (M^T u, v) = (u, M v) (with SOR inside:
+    BoomerAMG's transpose application is not the adjoint of its application)."""
+    opts = PETSc.Options()
+    opts["tr_deflation_pc_type"] = "sor"
     for ctx in (MultiscalePC(coordinates=islands.coordinates),
                 DeflationPC(Z=None, coordinates=islands.coordinates, variant="adef2")):
         ksp = PETSc.KSP().create(comm=islands.A.getComm())
+        ksp.setOptionsPrefix("tr_")
         ksp.setOperators(islands.A)
         pc = ksp.getPC()
         pc.setType("python")
@@ -235,6 +239,7 @@ def test_transpose_application(islands):
         assert Mtv.dot(u) == pytest.approx(v.dot(Mu), rel=1e-8)
         for o in (ksp, u, v, Mu, Mtv):
             o.destroy()
+    opts.delValue("tr_deflation_pc_type")
 
 
 @pytest.mark.parametrize("cls", [DeflationPC, MultiscalePC, ADMMSPC, CPRPC])

@@ -10,6 +10,7 @@ stopped.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,26 +18,40 @@ from petsc4py import PETSc
 
 from ..._parallel import raise_collectively
 
+logger = logging.getLogger(__name__)
+
 __all__ = ["ERROR_TARGET", "JudgedSolve", "direct_solution", "relative_error", "solve_judged"]
 
 #: the relative error a solve at high contrast must reach
 ERROR_TARGET = 1.0e-6
 
 
-def direct_solution(A: PETSc.Mat, b: PETSc.Vec) -> PETSc.Vec:
-    """``A^{-1} b`` by MUMPS LU (refused, on every rank, when PETSc was built without MUMPS)."""
+def direct_solution(A: PETSc.Mat, b: PETSc.Vec, rtol: float = 1e-13) -> PETSc.Vec:
+    """``A^{-1} b``: MUMPS LU, refined by right-preconditioned GMRES with the LU factors as
+    preconditioner to a true relative residual of ``rtol``.
+
+    Plain LU is not enough at high contrast: on the 200 x 200 islands at 1e8 (matrix entries from 1e2
+    to 3e10) MUMPS alone leaves a relative residual of 3e-5 and an error of 1.3e-5, larger than the
+    1e-6 the solvers are judged by; two or three refinement steps remove it. Refused, on every rank,
+    when PETSc has no MUMPS; a warning is logged when ``rtol`` is not reached in 50 steps.
+    """
     comm = A.getComm()
     raise_collectively(comm.tompi4py(), None if PETSc.Sys.hasExternalPackage("mumps") else
                        "the reference solve needs PETSc with MUMPS (--download-mumps)")
     ksp = PETSc.KSP().create(comm=comm)
     ksp.setOptionsPrefix("meshless_direct_")
     ksp.setOperators(A)
-    ksp.setType("preonly")
+    ksp.setType("gmres")
+    ksp.setPCSide(PETSc.PC.Side.RIGHT)
+    ksp.setTolerances(rtol=rtol, atol=0.0, max_it=50)
     pc = ksp.getPC()
     pc.setType("lu")
     pc.setFactorSolverType("mumps")
     x = A.createVecRight()
     ksp.solve(b, x)
+    if ksp.getConvergedReason() <= 0:
+        logger.warning("reference solve: relative residual %.1e after %d refinement steps (wanted %.0e)",
+                       ksp.getResidualNorm() / max(b.norm(), 1e-300), ksp.getIterationNumber(), rtol)
     ksp.destroy()
     return x
 
