@@ -124,6 +124,8 @@ def test_matrix_equals_the_old_assembly(name):
     assert err <= tol, f"{name}: max|A - A_old| / max|A_old| = {err:.3e}"
     # the stored pattern too (PETSc's product kept structural zeros in the boundary rows' two-ring)
     assert op.nnz == int(ref[f"{name}__nnz"])
+    # no row of these clouds is repaired (mmpfa.repair_rows): every row is compared with the old code
+    assert op.n_repaired == 0, op.repair_reasons
     # no value moved into or out of the pattern beyond round-off
     assert np.array_equal(np.abs(B) > 1e-12 * np.abs(B0).max(), np.abs(B0) > 1e-12 * np.abs(B0).max())
     op.destroy()

@@ -146,3 +146,69 @@ def test_no_data_range_with_a_source():
     sc.physics["source"] = 1.0
     d = run_scene(sc).record["diagnostics"]
     assert "n_outside_data_range" not in d and "m_matrix_row_fraction" in d
+
+
+# --- self-diagnosing Scheme III (issue 13, item 1) ------------------------------------------------------
+
+def _cells_problem(nx, ny, repair):
+    """The issue's case: ``cells`` layout, f = 1.3, the variable tensor of (4.87); one rank."""
+    from meshless_plugin.operators import assemble_mmpfa
+    from meshless_plugin.problems.build import build_cloud
+    from meshless_plugin.problems.permeability import permeability_at_particles
+
+    sc = parse_scene({
+        "name": "cells_4_87", "task": "solve", "domain": {"box": [[0.0, 1.0], [0.0, 1.0]]},
+        "particles": {"layout": "cells", "n": [nx, ny], "smoothing_factor": 1.3},
+        "physics": {"permeability": [["10 + (x+2)**2 + y**2", "2 + 2*np.sin(x*y)"],
+                                     ["2 + 2*np.sin(x*y)", "2"]]},
+        "exact": {"solution": "np.sin(x) * np.exp(y) + 2"}, "boundary": {"dirichlet": "all"},
+        "method": {"scheme": "mmpfa"}, "solver": {"ksp_type": "preonly", "pc_type": "lu"}})
+    cloud = build_cloud(sc, MPI.COMM_SELF)
+    n = cloud.n_owned
+    cell = np.asarray(cloud.fields["is_cell"][:n], bool)
+    K = permeability_at_particles(sc, cloud)
+    return sc, cloud, assemble_mmpfa(cloud, K, dirichlet=~cell, repair=repair), cell
+
+
+@pytest.mark.skipif(COMM.size > 1, reason="one-rank matrices compared row by row")
+def test_scheme_iii_repairs_the_unsafe_corner_row():
+    from meshless_plugin.operators.diagnostics import row_sign_diagnostics
+    from meshless_plugin.operators.mmpfa import RATIO_MAX
+
+    _, cloud, bad, cell = _cells_problem(40, 30, repair=False)
+    _, _, good, _ = _cells_problem(40, 30, repair=True)
+    try:
+        n = cloud.n_owned
+        d0 = row_sign_diagnostics(*bad.A.getValuesCSR(), np.arange(n))
+        d1 = row_sign_diagnostics(*good.A.getValuesCSR(), np.arange(n))
+        unsafe = cell & ~(d0["offdiag_ratio"] <= RATIO_MAX)
+        assert unsafe.sum() >= 1  # the corner row: off-diagonal 1.2 times its diagonal
+        assert good.n_repaired == int(unsafe.sum()) and good.repair_reasons["offdiag_ratio"] == int(unsafe.sum())
+        assert bad.n_repaired == 0
+        # the repaired rows: M-matrix sign pattern, zero row sum, and every other row unchanged
+        assert d1["m_pattern"][unsafe].all() and np.all(d1["row_sum_defect"][unsafe] < 1e-10)
+        assert np.all(d1["offdiag_ratio"][cell] <= RATIO_MAX)
+        import scipy.sparse as sp
+
+        M0, M1 = (sp.csr_matrix((v, j, i), shape=(n, n)) for i, j, v in (bad.A.getValuesCSR(), good.A.getValuesCSR()))
+        diff = abs(M1 - M0).max(axis=1).toarray().ravel()
+        assert np.all(diff[~unsafe] == 0.0) and np.all(diff[unsafe] > 0)
+        # the repaired row is consistent: on u = x^2 + x y (H = [[2, 1], [1, 0]]) it gives
+        # -div(K grad u) = -(K:H + div K . grad u) up to O(h) (div K from least squares)
+        x = cloud.x[:n]
+        u = x[:, 0] ** 2 + x[:, 0] * x[:, 1]
+        for I in np.flatnonzero(unsafe):
+            X, Y = x[I]
+            K = np.array([[10 + (X + 2) ** 2 + Y ** 2, 2 + 2 * np.sin(X * Y)], [2 + 2 * np.sin(X * Y), 2.0]])
+            divK = np.array([2 * (X + 2) + 2 * X * np.cos(X * Y), 2 * Y * np.cos(X * Y)])
+            exact = -(np.sum(K * np.array([[2.0, 1.0], [1.0, 0.0]])) + divK @ np.array([2 * X + Y, X]))
+            assert abs((M1 @ u)[I] - exact) < 0.05 * abs(exact), ((M1 @ u)[I], exact, (M0 @ u)[I])
+    finally:
+        bad.destroy()
+        good.destroy()
+
+
+def test_record_counts_repaired_rows():
+    sc, *_ = _cells_problem(40, 30, repair=True)
+    d = run_scene(sc).record["diagnostics"]
+    assert d["n_repaired"] == 1 and d["max_offdiag_ratio"] <= 1.0

@@ -83,6 +83,9 @@ class TensorOperator:
     dirichlet_scale: float = 1.0
     #: wall time of the stages of :func:`assemble_mmpfa` (neighbours, rows, off-diagonal product, petsc)
     time_stages: dict[str, float] = field(default_factory=dict)
+    #: scheme rows replaced by a consistent positive stencil (:func:`repair_rows`), and why
+    n_repaired: int = 0
+    repair_reasons: dict[str, int] = field(default_factory=dict)
 
     def transmissibilities(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """Owned rows' meshless transmissibilities ``T_IJ = -A_IJ`` (J != I), Eqs. (4.63), (4.88):
@@ -142,11 +145,14 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
                    gradient: str = "standard", dirichlet: npt.ArrayLike | None = None,
                    neumann: npt.ArrayLike | None = None, diagonal_mean: str = "harmonic",
                    neighbours: Neighbours | None = None, diagonal_part: str = "consistent",
-                   dirichlet_diagonal: float | str = 1.0) -> TensorOperator:
+                   dirichlet_diagonal: float | str = 1.0, repair: bool = True) -> TensorOperator:
     """Assemble an MMPFA operator for ``-div(K grad u)`` into a distributed PETSc AIJ matrix.
 
     ``K``: a scalar, a (dim,) or (dim, dim) constant, or (n_local,), (n_local, dim), (n_local, dim, dim)
     values at all local particles (owned and ghosts). Rows as in :func:`~.isotropic.assemble_isotropic`.
+
+    ``repair`` (Scheme III): rows that measure unsafe are replaced by a consistent positive stencil
+    (:func:`repair_rows`); their number is ``n_repaired``.
     """
     if scheme not in TENSOR_SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}: choose one of {', '.join(TENSOR_SCHEMES)}")
@@ -204,6 +210,9 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
         csr = _with_off_diagonal_part(cloud, neighbours, ip, cols, vals, gvals, Ko, kind)
         t_product = time.perf_counter()
         A = create_aij_split(comm, n, cloud.n_global, csr)
+    n_rep, reasons = 0, {}
+    if repair and sid == jit.SCHEME_III:
+        A, n_rep, reasons = repair_rows(cloud, A, Kf, kind, fallback, neighbours, k.support)
     t2 = time.perf_counter()
     return TensorOperator(A=A, cloud=cloud, neighbours=neighbours, scheme=scheme, kernel=k.name,
                           gradient=gradient, row_kind=kind.astype(np.int8),
@@ -211,7 +220,74 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
                           nnz=int(A.getInfo()["nz_used"]), time_neighbours=t1 - t0, time_assemble=t2 - t1,
                           dirichlet_scale=dscale,
                           time_stages={"neighbours": t1 - t0, "rows": t_rows - t1,
-                                       "off-diagonal product": t_product - t_rows, "petsc": t2 - t_product})
+                                       "off-diagonal product": t_product - t_rows, "petsc": t2 - t_product},
+                          n_repaired=n_rep, repair_reasons=reasons)
+
+
+#: a scheme row is unsafe where an off-diagonal entry exceeds this multiple of the diagonal (lattice
+#: rows of Scheme III: 0.65), ...
+RATIO_MAX = 1.0
+#: ... or where the centroid of its neighbourhood is this far off the particle, in support radii
+#: (a one-sided neighbourhood at a corner; a half disc gives 0.42)
+ECCENTRICITY_MAX = 0.5
+
+
+def repair_rows(cloud: PointCloud, A: PETSc.Mat, Kf, kind, fallback, neighbours: Neighbours,
+                support: float) -> tuple[PETSc.Mat, int, dict[str, int]]:
+    """Self-diagnosis of Scheme III (issue 13): per scheme row, the ratio of the largest off-diagonal
+    entry to the diagonal (> :data:`RATIO_MAX`, or a diagonal <= 0), a near-singular correction
+    tensor (the row fell back to the printed (4.69)) and a one-sided neighbourhood (centroid offset >
+    :data:`ECCENTRICITY_MAX`). Flagged rows are replaced by the positive stencil of
+    :func:`~.monotone.positive_stencils` over the same neighbours (consistent with second moments
+    ``2K`` and first moments ``div K`` where one exists, else the positive stencil of least defect:
+    the row then is monotone, not less consistent than the corner row it replaces). Collective;
+    returns ``(A, n_repaired, reasons)`` with ``A`` unchanged (same object) where no row is flagged."""
+    from .diagnostics import row_sign_diagnostics
+    from .monotone import divergence_of_tensor, positive_stencils
+
+    comm = cloud.comm
+    n = cloud.n_owned
+    ai, aj, av = A.getValuesCSR()
+    r0 = A.getOwnershipRange()[0]
+    d = row_sign_diagnostics(ai, aj, av, np.arange(r0, r0 + n))
+    rows = np.repeat(np.arange(n), np.diff(neighbours.indptr))
+    dx = cloud.x[neighbours.indices] - cloud.x[rows]
+    cnt = np.maximum(np.diff(neighbours.indptr), 1)
+    cen = np.stack([np.bincount(rows, weights=dx[:, a], minlength=n) for a in range(cloud.dim)], axis=1)
+    ecc = np.linalg.norm(cen, axis=1) / cnt / (support * cloud.h[:n])
+    sch = kind == 0
+    with np.errstate(invalid="ignore"):
+        why = {"offdiag_ratio": sch & ~(d["offdiag_ratio"] <= RATIO_MAX),
+               "correction_tensor": sch & (np.asarray(fallback) > 0),
+               "one_sided": sch & (ecc > ECCENTRICITY_MAX)}
+    flag = why["offdiag_ratio"] | why["correction_tensor"] | why["one_sided"]
+    reasons = {k: int(comm.allreduce(int(v.sum()))) for k, v in why.items()}
+    n_rep = int(comm.allreduce(int(flag.sum())))
+    if n_rep == 0:
+        return A, 0, reasons
+    fr = np.flatnonzero(flag)
+    div = divergence_of_tensor(cloud, Kf, neighbours)
+    sip, scols, sT, _, _ = positive_stencils(cloud, Kf, fr, div, support, widen=(1.0,))
+    gidx = np.asarray(cloud.global_index)
+    ai, aj = np.asarray(ai, np.int64), np.asarray(aj, np.int64)
+    counts = np.diff(ai)
+    counts[fr] = np.diff(sip) + 1
+    ip = np.zeros(n + 1, np.int64)
+    np.cumsum(counts, out=ip[1:])
+    cols = np.empty(ip[-1], np.int64)
+    vals = np.empty(ip[-1])
+    keep = ~flag
+    src = np.repeat(keep, np.diff(ai))
+    dst = np.repeat(keep, counts)
+    cols[dst], vals[dst] = aj[src], av[src]
+    for k_, I in enumerate(fr):
+        a, b = sip[k_], sip[k_ + 1]
+        gc = np.concatenate([[gidx[I]], gidx[scols[a:b]]])
+        gv = np.concatenate([[sT[a:b].sum()], -sT[a:b]])
+        o = np.argsort(gc, kind="stable")
+        cols[ip[I]:ip[I + 1]], vals[ip[I]:ip[I + 1]] = gc[o], gv[o]
+    A.destroy()
+    return create_aij(comm, n, cloud.n_global, ip, cols, vals), n_rep, reasons
 
 
 def _with_off_diagonal_part(cloud, neighbours, ip, cols, vals, gvals, Ko, kind) -> SplitCSR:
