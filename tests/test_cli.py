@@ -228,3 +228,138 @@ def test_run_writes_vtu_and_png_atomically_and_refuses_a_bad_path_on_every_rank(
     assert main(["run", str(scene), "--quiet"]) == 2  # on every rank, not only rank 0
     write(base / "u.txt", base / "v.png")
     assert main(["run", str(scene), "--quiet"]) == 2
+
+
+# ---------------------------------------------------------------------------------------------------
+# Issue 14: exit codes, credible results only, bounded and interruptible runs.
+
+SMALL = {"name": "small", "domain": {"box": [[0.0, 1.0], [0.0, 1.0]]}, "particles": {"n": [9, 9]},
+         "exact": {"solution": "1 + x + 2*y"}}
+#: a KSP that never converges on its own (Richardson with a tiny step): stopped by time or signal
+SLOW = {**SMALL, "particles": {"n": [21, 21]},
+        "solver": {"ksp_type": "richardson", "ksp_richardson_scale": 1e-9, "pc_type": "none", "ksp_rtol": 1e-300,
+                   "ksp_atol": 1e-300, "ksp_max_it": 10**9}}
+
+
+def _folder(tmp_path_factory):
+    comm = MPI.COMM_WORLD
+    return Path(comm.bcast(str(tmp_path_factory.mktemp("cli14")) if comm.rank == 0 else None))
+
+
+def _scene_file(folder, table, name="s.toml"):
+    from meshless_plugin.io import write_scene_toml
+
+    if MPI.COMM_WORLD.rank == 0:
+        write_scene_toml(folder / name, table)
+    MPI.COMM_WORLD.Barrier()
+    return folder / name
+
+
+def _record(path):
+    MPI.COMM_WORLD.Barrier()
+    return json.loads(path.read_text())  # strict: json.loads rejects nothing, so check the tokens too
+
+
+def test_exit_codes_are_documented_in_one_place():
+    from meshless_plugin.cli.main import EPILOG, EXIT_CODES
+
+    doc = (ROOT / "docs" / "exit_codes.md").read_text().replace("`", "")
+    rows = dict(re.findall(r"^\| (\d+) \| (.*) \|$", doc, re.M))
+    assert sorted(int(k) for k in rows) == sorted(EXIT_CODES)
+    for code, meaning in EXIT_CODES.items():
+        assert rows[str(code)].startswith(re.split(r"[:;(]", meaning)[0].strip()), code
+        assert f"{code} " in EPILOG
+    assert "Exit codes:" in build_parser().format_help()
+
+
+def test_a_credible_run_exits_0_with_its_checks(tmp_path_factory):
+    folder = _folder(tmp_path_factory)
+    out = folder / "r.json"
+    assert main(["run", str(_scene_file(folder, SMALL)), "--json", str(out), "--quiet"]) == 0
+    rec = _record(out)
+    assert rec["status"] == "ok" and all(rec["checks"].values()) and set(rec["checks"]) >= {
+        "converged", "residual", "finite", "error_finite"}
+    s = rec["solver"]
+    assert s["true_residual"] <= s["residual_tolerance"] and s["max_it"] == 2000 and s["credible"] is True
+
+
+def test_a_result_that_is_not_credible_exits_3_and_says_which_check(tmp_path_factory, capsys):
+    """preonly + jacobi 'converges' (CONVERGED_ITS) after one sweep: the true residual says otherwise."""
+    folder = _folder(tmp_path_factory)
+    out = folder / "r.json"
+    table = {**SMALL, "solver": {"ksp_type": "preonly", "pc_type": "jacobi"}, "output": {"vtu": str(folder / "u.vtu")}}
+    assert main(["run", str(_scene_file(folder, table)), "--json", str(out), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    rec = _record(out)
+    assert rec["status"] == "failed" and rec["failed_checks"] == ["residual"] and rec["solver"]["converged"]
+    if MPI.COMM_WORLD.rank == 0:
+        assert "not credible: the true residual" in err and "no VTU/PNG written" in err
+    assert not (folder / "u.vtu").exists()
+    # not converged (max_it = 1)
+    table = {**SMALL, "solver": {"ksp_type": "gmres", "pc_type": "none", "ksp_max_it": 1}}
+    assert main(["run", str(_scene_file(folder, table)), "--json", str(out), "--quiet"]) == 3
+    assert "converged" in _record(out)["failed_checks"]
+
+
+def test_an_internal_error_exits_4_naming_the_exception(tmp_path_factory, capsys, monkeypatch):
+    import meshless_plugin.problems as problems
+
+    def broken(*a, **k):
+        raise TypeError("a bug")
+
+    monkeypatch.setattr(problems, "run_scene", broken)
+    folder = _folder(tmp_path_factory)
+    out = folder / "r.json"
+    assert main(["run", str(_scene_file(folder, SMALL)), "--json", str(out)]) == 4
+    err = capsys.readouterr().err
+    if MPI.COMM_WORLD.rank == 0:
+        assert "internal error: TypeError: a bug" in err and "Traceback" not in err
+    rec = _record(out)
+    assert rec["status"] == "error" and rec["exception"] == "TypeError"
+
+
+def test_time_limit_stops_the_solve_on_every_rank(tmp_path_factory):
+    folder = _folder(tmp_path_factory)
+    out = folder / "r.json"
+    import time
+
+    t0 = time.perf_counter()
+    assert main(["run", str(_scene_file(folder, SLOW)), "--json", str(out), "--quiet", "--time-limit", "3"]) == 124
+    assert time.perf_counter() - t0 < 30
+    rec = _record(out)
+    assert rec["status"] == "stopped" and rec["stopped_by"] == "time limit"
+
+
+@pytest.mark.parametrize("sig,code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_signal_stops_the_solve_cleanly_with_a_json(sig, code, tmp_path_factory):
+    """The signal arrives during the KSP (every rank sends it to itself): it stops at the next iteration
+    on all ranks together, exit 128 + signal, JSON status 'stopped'."""
+    import os
+    import signal
+    import threading
+
+    folder = _folder(tmp_path_factory)
+    out = folder / "r.json"
+    path = _scene_file(folder, SLOW)
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    timer = threading.Timer(4.0, os.kill, (os.getpid(), getattr(signal, sig)))
+    timer.start()
+    try:
+        assert main(["run", str(path), "--json", str(out), "--quiet"]) == code
+    finally:
+        timer.cancel()
+    rec = _record(out)
+    assert rec["status"] == "stopped" and rec["stopped_by"] == sig
+    assert {s: signal.getsignal(s) for s in before} == before  # handlers restored
+
+
+def test_command_line_size_and_time_arguments_are_checked(capsys):
+    for argv in (["run", "x", "--max-memory", "lots"], ["run", "x", "--max-memory", "0"],
+                 ["run", "x", "--time-limit", "-1"], ["run", "x", "--time-limit", "nan"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2
+        assert "expected a" in capsys.readouterr().err
+    from meshless_plugin.cli.main import _parse_size
+
+    assert _parse_size("8G") == 8 * 2**30 and _parse_size("512M") == 512 * 2**20 and _parse_size("2e9") == 2e9

@@ -144,6 +144,7 @@ def _probe(options: dict[str, Any], prefix: str) -> str | None:
             ksp.setOptionsPrefix(prefix)
             ksp.setOperators(A)
             ksp.setFromOptions()
+            ksp.setTolerances(max_it=min(ksp.getTolerances()[3], 20))  # a probe, not a solve
             if str(options.get("pc_type", "")) != "python":  # a python PC may need more than a matrix
                 ksp.setUp()
                 ksp.solve(b, x)
@@ -187,6 +188,7 @@ def check_petsc_options(options: dict[str, Any] | None, comm: Any = None, prefix
                 ksp.setOptionsPrefix(prefix)
                 ksp.setOperators(A)
                 ksp.setFromOptions()
+                ksp.setTolerances(max_it=min(ksp.getTolerances()[3], 20))
                 ksp.setUp()
                 ksp.solve(b, x)
                 unused = unused_options(prefix, opts)

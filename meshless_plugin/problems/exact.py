@@ -107,6 +107,10 @@ def check_expression(expr: str, key: str) -> None:
     except (SyntaxError, ValueError) as err:
         raise ValueError(f"{where}: cannot parse the expression ({getattr(err, 'msg', err)})") from None
     nodes = list(ast.walk(tree))
+    unknown = sorted({n.id for n in nodes if isinstance(n, ast.Name) and n.id not in _ALLOWED_NAMES})
+    if unknown:
+        raise ValueError(f"{where}: unknown name(s) {', '.join(unknown)}; use x, y, z and numpy functions "
+                         "(sin, exp, sqrt, where, ...)")
     if len(nodes) > MAX_EXPRESSION_NODES:
         raise ValueError(f"{where}: more than {MAX_EXPRESSION_NODES} terms")
     conditions: set[int] = set()
@@ -121,7 +125,7 @@ def check_expression(expr: str, key: str) -> None:
             raise ValueError(f"{where}: {type(n).__name__} is not allowed in an expression")
         if isinstance(n, ast.Constant):
             if not isinstance(n.value, (int, float)) or isinstance(n.value, bool) or not math.isfinite(n.value):
-                raise ValueError(f"{where}: {n.value!r} is not a finite number")
+                raise ValueError(f"{where}: {n.value!r} is not a finite number (only numbers and x, y, z)")
             if abs(float(n.value)) > 1e300:
                 raise ValueError(f"{where}: the number {n.value!r} is beyond 1e300")
         if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow):
