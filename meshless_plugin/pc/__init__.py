@@ -2,7 +2,11 @@
 
 Use them from the options database::
 
-    -pc_type python -pc_python_type meshless_plugin.pc.MultiscalePC   (or DeflationPC, ADMMSPC, CPRPC)
+    -pc_type python -pc_python_type meshless_plugin.pc.MultiscalePC   (or DeflationPC, ADMMSPC, CPRPC,
+                                                                       MeshlessMGPC)
+
+``DeflationPC`` needs no data (its default space is one vector per cluster of strong couplings of the
+matrix, BoomerAMG inside); the others need the coordinates.
 
 and attach the fine-point coordinates with :func:`set_coordinates`, or directly with
 ``pc.setPythonContext(MultiscalePC(coordinates=X))``. The coarse-space steps (coarse points,
@@ -24,9 +28,11 @@ from .base import (
     set_appctx,
     set_coordinates,
 )
+from .clusters import strong_clusters
 from .coarse import create_coarse_solver, galerkin_coarse_operator, restriction_smoothed_basis
 from .cpr import CPRPC, quasi_impes_pressure_matrix
 from .deflation import DeflationPC, build_deflation_space
+from .multilevel import MeshlessMGPC
 from .multiscale import ADMMSPC, MultiscalePC
 from .partition import partition_graph
 from .spaces import (
@@ -54,6 +60,7 @@ __all__ = [
     "ADMMSPC",
     "CPRPC",
     "DeflationPC",
+    "MeshlessMGPC",
     "MultiscalePC",
     "PCBase",
     "build_deflation_space",
@@ -81,6 +88,7 @@ __all__ = [
     "restriction_smoothed_basis",
     "set_appctx",
     "set_coordinates",
+    "strong_clusters",
     "subdomain_coarse_points",
     "subdomain_levelset_vectors",
     "subdomain_vectors",
