@@ -16,6 +16,7 @@ from meshless_plugin.pc import (
     ADMMSPC,
     CPRPC,
     DeflationPC,
+    MeshlessMGPC,
     MultiscalePC,
     build_deflation_space,
     python_pc_errors,
@@ -134,7 +135,8 @@ def test_no_structure_gives_the_constant_and_refusals():
         pytest.approx(10.0, rel=0.01)
 
 
-CLASSES = {"deflation.py": [DeflationPC], "multiscale.py": [MultiscalePC, ADMMSPC], "cpr.py": [CPRPC]}
+CLASSES = {"deflation.py": [DeflationPC], "multiscale.py": [MultiscalePC, ADMMSPC], "cpr.py": [CPRPC],
+           "multilevel.py": [MeshlessMGPC]}
 GETTER = re.compile(r'o\.get(String|Int|Real|Bool)\("(\w+)"(?:,\s*([^,()]+?))?\)')
 
 
