@@ -5,8 +5,10 @@ Each term is a small inline JIT function with its equation. The passes of
 :mod:`~meshless_plugin.impact.passes2d` and :mod:`~meshless_plugin.impact.passes3d` only loop over
 the particles and the pair list and call these terms with the dimension as a constant, so that
 numba compiles each of them into the loops with the out-of-plane components removed in 2D;
-adding or changing a term is one edit here. The step loop runs two parallel passes and no
-Python loop over particles:
+adding or changing a term is one edit here. (Numba's on-disk cache of a pass checks only the
+pass's own file, so after editing this module remove ``meshless_plugin/impact/__pycache__``, or
+touch ``passes2d.py`` and ``passes3d.py``, to have the passes compiled again.) The step loop
+runs two parallel passes and no Python loop over particles:
 
 ``kinematics``   :func:`deformation_gradient` (2.45) and its rate, density from ``det F`` (2.44)
 ``constitutive`` :func:`stress_update`: Jaumann rate (3.33), radial return (3.42)-(3.49),
@@ -59,7 +61,7 @@ from .materials import PARAM_INDEX as _P
 from .strength import jaumann_rotate, return_to_yield
 
 __all__ = ["PRM", "pair_signs", "deformation_gradient", "stress_update", "corrected_stress",
-           "particle_fields", "pair_force", "contact_forces"]
+           "matrix_of", "particle_fields", "pair_force", "contact_forces"]
 
 # indices into the material table
 _G, _C0, _S1, _S2, _S3 = _P["G"], _P["c0"], _P["S1"], _P["S2"], _P["S3"]
@@ -126,6 +128,24 @@ def _row(dim, M, J, a, x0, x1, x2):
     return r
 
 
+@numba.njit(cache=True)
+def matrix_of(dim, M, I):
+    """``M_I`` as a row-major 9-tuple, loaded once (in 2D the entries out of the plane are 0).
+
+    Not inlined by numba (its array analysis rejects tuples of this kind inside ``prange``);
+    LLVM inlines it."""
+    if dim == 3:
+        return (M[I, 0, 0], M[I, 0, 1], M[I, 0, 2], M[I, 1, 0], M[I, 1, 1], M[I, 1, 2],
+                M[I, 2, 0], M[I, 2, 1], M[I, 2, 2])
+    return (M[I, 0, 0], M[I, 0, 1], 0.0, M[I, 1, 0], M[I, 1, 1], 0.0, 0.0, 0.0, 0.0)
+
+
+@numba.njit(cache=True, inline="always")
+def _trow(m, b, x0, x1, x2):
+    """``(M x)_b`` with ``M`` a row-major 9-tuple."""
+    return m[3 * b] * x0 + m[3 * b + 1] * x1 + m[3 * b + 2] * x2
+
+
 @numba.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
 def deformation_gradient(dim, I, indptr, nbr, code, dX, vg, mirrored, C, u, v, r_axis, Fu, Fd):
     r"""``F_I = I + sum_J V_J (S u_J - u_I) (x) g*_IJ`` (Eq. (2.45)) and
@@ -182,26 +202,27 @@ def deformation_gradient(dim, I, indptr, nbr, code, dX, vg, mirrored, C, u, v, r
             gv20 += dv2 * d0
             gv21 += dv2 * d1
             gv22 += dv2 * d2
-    # F = I + G C^T
-    Fu[0, 0] = _row(dim, C, I, 0, gu00, gu01, gu02) + 1.0
-    Fu[0, 1] = _row(dim, C, I, 1, gu00, gu01, gu02)
-    Fu[1, 0] = _row(dim, C, I, 0, gu10, gu11, gu12)
-    Fu[1, 1] = _row(dim, C, I, 1, gu10, gu11, gu12) + 1.0
-    Fd[0, 0] = _row(dim, C, I, 0, gv00, gv01, gv02)
-    Fd[0, 1] = _row(dim, C, I, 1, gv00, gv01, gv02)
-    Fd[1, 0] = _row(dim, C, I, 0, gv10, gv11, gv12)
-    Fd[1, 1] = _row(dim, C, I, 1, gv10, gv11, gv12)
+    # F = I + G C^T, with C_I loaded once (row-major)
+    cI = matrix_of(dim, C, I)
+    Fu[0, 0] = _trow(cI, 0, gu00, gu01, gu02) + 1.0
+    Fu[0, 1] = _trow(cI, 1, gu00, gu01, gu02)
+    Fu[1, 0] = _trow(cI, 0, gu10, gu11, gu12)
+    Fu[1, 1] = _trow(cI, 1, gu10, gu11, gu12) + 1.0
+    Fd[0, 0] = _trow(cI, 0, gv00, gv01, gv02)
+    Fd[0, 1] = _trow(cI, 1, gv00, gv01, gv02)
+    Fd[1, 0] = _trow(cI, 0, gv10, gv11, gv12)
+    Fd[1, 1] = _trow(cI, 1, gv10, gv11, gv12)
     if dim == 3:
-        Fu[0, 2] = _row(dim, C, I, 2, gu00, gu01, gu02)
-        Fu[1, 2] = _row(dim, C, I, 2, gu10, gu11, gu12)
-        Fu[2, 0] = _row(dim, C, I, 0, gu20, gu21, gu22)
-        Fu[2, 1] = _row(dim, C, I, 1, gu20, gu21, gu22)
-        Fu[2, 2] = _row(dim, C, I, 2, gu20, gu21, gu22) + 1.0
-        Fd[0, 2] = _row(dim, C, I, 2, gv00, gv01, gv02)
-        Fd[1, 2] = _row(dim, C, I, 2, gv10, gv11, gv12)
-        Fd[2, 0] = _row(dim, C, I, 0, gv20, gv21, gv22)
-        Fd[2, 1] = _row(dim, C, I, 1, gv20, gv21, gv22)
-        Fd[2, 2] = _row(dim, C, I, 2, gv20, gv21, gv22)
+        Fu[0, 2] = _trow(cI, 2, gu00, gu01, gu02)
+        Fu[1, 2] = _trow(cI, 2, gu10, gu11, gu12)
+        Fu[2, 0] = _trow(cI, 0, gu20, gu21, gu22)
+        Fu[2, 1] = _trow(cI, 1, gu20, gu21, gu22)
+        Fu[2, 2] = _trow(cI, 2, gu20, gu21, gu22) + 1.0
+        Fd[0, 2] = _trow(cI, 2, gv00, gv01, gv02)
+        Fd[1, 2] = _trow(cI, 2, gv10, gv11, gv12)
+        Fd[2, 0] = _trow(cI, 0, gv20, gv21, gv22)
+        Fd[2, 1] = _trow(cI, 1, gv20, gv21, gv22)
+        Fd[2, 2] = _trow(cI, 2, gv20, gv21, gv22)
     elif r_axis.size:  # hoop stretch F_thth = r / R and its rate v_r / R
         Fu[2, 2] = 1.0 + uI1 / r_axis[I]
         Fd[2, 2] = vI1 / r_axis[I]
@@ -385,11 +406,13 @@ def stress_update(I, dt, mp, prm, F_old, F_new, Fd, S, p, e, rho, rho0, eps_p, l
 def corrected_stress(dim, I, P, C, B):
     """``B_I = P_I C_I`` for the force pass (2.50) (the in-plane block in 2D, where ``C`` is
     block-diagonal and the out-of-plane entries do not enter the forces)."""
+    pI = matrix_of(dim, P, I)
+    cI = matrix_of(dim, C, I)
     for a in range(dim):
         for b in range(dim):
             acc = 0.0
             for k in range(dim):
-                acc += P[I, a, k] * C[I, k, b]
+                acc += pI[3 * a + k] * cI[3 * k + b]
             B[I, a, b] = acc
 
 
@@ -401,15 +424,9 @@ def particle_fields(dim, I, u, v, F, B):
 
     Not inlined by numba (its array analysis rejects the nested tuples inside ``prange``); LLVM
     inlines it."""
-    if dim == 3:
-        return ((u[I, 0], u[I, 1], u[I, 2]), (v[I, 0], v[I, 1], v[I, 2]),
-                (F[I, 0, 0], F[I, 0, 1], F[I, 0, 2], F[I, 1, 0], F[I, 1, 1], F[I, 1, 2],
-                 F[I, 2, 0], F[I, 2, 1], F[I, 2, 2]),
-                (B[I, 0, 0], B[I, 0, 1], B[I, 0, 2], B[I, 1, 0], B[I, 1, 1], B[I, 1, 2],
-                 B[I, 2, 0], B[I, 2, 1], B[I, 2, 2]))
-    return ((u[I, 0], u[I, 1], 0.0), (v[I, 0], v[I, 1], 0.0),
-            (F[I, 0, 0], F[I, 0, 1], 0.0, F[I, 1, 0], F[I, 1, 1], 0.0, 0.0, 0.0, 0.0),
-            (B[I, 0, 0], B[I, 0, 1], 0.0, B[I, 1, 0], B[I, 1, 1], 0.0, 0.0, 0.0, 0.0))
+    return ((u[I, 0], u[I, 1], u[I, 2] if dim == 3 else 0.0),
+            (v[I, 0], v[I, 1], v[I, 2] if dim == 3 else 0.0),
+            matrix_of(dim, F, I), matrix_of(dim, B, I))
 
 
 @numba.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
