@@ -8,11 +8,11 @@ interpolation; the coarse operator is PETSc's Galerkin product ``P^T A P`` and t
 coarse solver come from the options database (``-mmg_mg_levels_*``, ``-mmg_mg_coarse_*``).
 
 Measured (comparisons/pc/meshless_mg_probe.py, islands at contrast 1e6, CG to rtol 1e-8, Chebyshev/Jacobi
-smoothing, one run at load average 7 on 2 shared cores): 21 / 38 / 39 iterations on 64^2 / 128^2 / 256^2
+smoothing, one run at load average 8 on 2 shared cores): 21 / 38 / 39 iterations on 64^2 / 128^2 / 256^2
 against hypre's 9 / 10 / 10 (10 / 16 / 16 against 6 to an error of 1e-6; the same counts on 2 ranks),
 and 104-169 without the sweeps: the basis adapts to the coefficient. It does not pay: the 100 sweeps
-are PETSc products of the whole basis, 3.9 / 12 / 47 s of set-up against hypre's 0.01-0.3 s, and
-the iterations still grow from 64^2 to 128^2.
+(one PETSc product ``A P`` each, refilled in place) take 1.1 / 4.0 / 16.6 s of set-up against
+hypre's 0.03-0.3 s for the whole solve, and the iterations still grow from 64^2 to 128^2.
 """
 
 from __future__ import annotations
