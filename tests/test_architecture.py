@@ -39,8 +39,9 @@ FORBIDDEN_THIRD_PARTY: dict[str, set[str]] = {
     "io": {"dolfinx", "ufl", "basix"},
     "impact": {"dolfinx", "ufl", "basix"},
 }
-# outside the package: who may import the CLI
-CLI_IMPORTERS = {"meshless_plugin/__main__.py", "tests/test_cli.py"}
+# outside the package, who may import the CLI: the tests and the CLI fuzzers drive it in-process (the
+# package, the other comparisons and the demos may not: they use the library)
+CLI_IMPORTERS = ("tests/", "comparisons/fuzz/")
 
 
 def module_name(path: Path) -> str:
@@ -137,7 +138,7 @@ def check(files: list[Path], extra_outside: list[Path] = ()) -> tuple[list[str],
                         violations.append(f"{where}:{line}: private {dep} {private or ''} used across rooms")
     for f in extra_outside:
         for line, target, _ in imports_of(f):
-            if target.startswith(f"{PKG}.cli") and str(f.relative_to(ROOT)) not in CLI_IMPORTERS:
+            if target.startswith(f"{PKG}.cli") and not str(f.relative_to(ROOT)).startswith(CLI_IMPORTERS):
                 violations.append(f"{f.relative_to(ROOT)}:{line}: nothing imports the CLI ({target})")
     return violations, circles(graph)
 
