@@ -101,3 +101,22 @@ def test_neumann_refused():
     with pytest.raises(ValueError, match="Neumann"):
         LinearProblem(cloud, 1.0, scheme="mmpfa-monotone", dirichlet=x[:, 0] == 0, neumann=x[:, 0] == 1,
                       neumann_values=0.0, petsc_options=LU).assemble_operator()
+
+
+def test_distributed_certificate_and_maximum_principle():
+    """The same on a cloud split over the ranks (ghost layer as wide as the widest radius)."""
+    comm = MPI.COMM_WORLD
+    cloud = create_box_cloud([[0, 1], [0, 1]], [15, 15], smoothing_factor=1.3, perturbation=0.2, seed=2, comm=comm,
+                             kernel_support=8.0)
+    p = LinearProblem(cloud, rotated(1e3), scheme="mmpfa-monotone", dirichlet="all", dirichlet_values=step,
+                      petsc_options={"ksp_type": "gmres", "pc_type": "hypre", "ksp_rtol": 1e-12, "ksp_max_it": 500})
+    try:
+        u = p.solve(as_function=False)
+        op = p.operator
+        cert = certify_rows(op.A, op.row_kind)
+        assert cert["ok"] and cert["n_rows"] == 15 * 15
+        r = data_range_diagnostics(comm, u, step(cloud.x[: cloud.n_owned]))
+        assert r["n_outside_data_range"] == 0 and r["worst_overshoot"] < 1e-10
+        assert op.n_widened > 0
+    finally:
+        p.destroy()

@@ -186,7 +186,7 @@ def positive_stencils(cloud: PointCloud, K: npt.NDArray[np.float64], rows: npt.N
     stencils: dict[int, tuple[npt.NDArray, npt.NDArray]] = {}
     todo = rows
     for f in widen:
-        if not len(todo):
+        if not cloud.comm.allreduce(len(todo)):  # collective: find_neighbours is
             break
         nb = find_neighbours(cloud, support * f, min_neighbours=0)
         for c0 in range(0, len(todo), _CHUNK):
