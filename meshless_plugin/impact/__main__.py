@@ -16,6 +16,7 @@ import sys
 import tomllib
 from typing import Any
 
+from ..io import clean_record
 from ..io.scenes import resolve_scene
 from .scene import load_scene, run_impact_scene
 
@@ -82,8 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as err:
         print(f"error: {err}", file=sys.stderr)
         return 3
-    print(json.dumps({"status": res["status"], "summary": res["summary"],
-                      "energy": res["energy"], "performance": res["performance"]}, indent=1))
+    print(json.dumps(clean_record({"status": res["status"], "summary": res["summary"],
+                                   "energy": res["energy"], "performance": res["performance"]}),
+                     indent=1, allow_nan=False))
     return 0 if res["status"] == "ok" else 3
 
 

@@ -16,7 +16,21 @@ from .scheme import TLSPHScheme
 from .state import FIELD_NAMES
 
 __all__ = ["LeapfrogIntegrator", "EnergyBalance", "NonFiniteStateError", "kick_drift",
-           "kick_and_bounds"]
+           "kick_and_bounds", "all_finite"]
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def all_finite(a):
+    """True when every entry of the C-contiguous array ``a`` is finite (one parallel pass, no
+    temporary; ``x - x == 0`` is false exactly for NaN and +-inf). Not fastmath: fastmath would
+    let the compiler assume the NaNs away."""
+    flat = a.reshape(-1)
+    bad = 0
+    for i in numba.prange(flat.size):
+        x = flat[i]
+        if not (x - x == 0.0):
+            bad += 1
+    return bad == 0
 
 
 @numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
@@ -102,15 +116,40 @@ class LeapfrogIntegrator:
         scheme.compute_forces(st.step)
         self.dt = min(scheme.stable_dt(), dt_max)
 
+    def guard(self, *names: str) -> None:
+        """Raise :class:`NonFiniteStateError` (through :meth:`check_finite`, which names the
+        particles and fields) if one of the state arrays ``names`` holds a non-finite value, or
+        if the step ``dt`` is not a positive finite number. Cheap: one parallel reduction per
+        array. :meth:`step` calls it after the drift (before the stress and the contact search)
+        and after the forces, so no non-finite position reaches a search or an output."""
+        st = self.scheme.state
+        if not (0.0 < self.dt < math.inf):
+            raise NonFiniteStateError(
+                f"non-finite state at step {st.step} (t = {st.t:.6g} s): the time step is "
+                f"{self.dt!r} (not a positive finite number)", np.zeros(0, np.int64), ["dt"])
+        for name in names:
+            if not all_finite(getattr(st, name)):
+                self.check_finite()  # names particles and fields of FIELD_NAMES
+                bad = np.flatnonzero(~np.isfinite(getattr(st, name).reshape(st.n, -1)).all(axis=1))
+                raise NonFiniteStateError(
+                    f"non-finite state at step {st.step} (t = {st.t:.6g} s): field {name} at "
+                    f"{bad.size} particle(s), first {bad[:10].tolist()}", bad, [name])
+
     def step(self) -> float:
-        """Advance one step; returns the step size used."""
+        """Advance one step; returns the step size used. Every step is guarded (:meth:`guard`):
+        the positions and velocities after the drift, before the stress update and the
+        neighbour/contact searches, and the stress, accelerations and velocities at the end."""
         sc = self.scheme
         st = sc.state
         dt = self.dt
+        self.guard()
         kick_drift(dt, st.dim, st.v, st.a, st.u)
+        self.guard("u", "v")
         sc.compute_stress(dt)
+        self.guard("sigma", "p")
         sc.compute_forces(st.step + 1)
         bounds = kick_and_bounds(dt, st.dim, st.v, st.a, st.h, sc.dt_loc, numba.get_num_threads())
+        self.guard("v", "a")
         st.t += dt
         st.step += 1
         self.dt = min(sc.stable_dt(bounds), 1.1 * dt, self.dt_max)

@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Material", "MATERIALS", "get_material", "material_table", "N_PARAM", "PARAM_INDEX"]
+__all__ = ["Material", "MATERIALS", "get_material", "check_material", "material_table", "N_PARAM",
+           "PARAM_INDEX", "PARAM_RANGES"]
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,43 @@ PARAM_NAMES = ("rho0", "G", "c0", "S1", "S2", "S3", "gamma0", "a", "Y0", "Ep", "
                "Lambda_alpha", "D_star", "omega0", "K", "E")
 PARAM_INDEX = {name: i for i, name in enumerate(PARAM_NAMES)}
 N_PARAM = len(PARAM_NAMES)
+
+
+#: allowed range of each parameter: (low, high, low open?, unit); every bound finite except
+#: ``D_star`` (``inf`` disables fracture)
+PARAM_RANGES: dict[str, tuple[float, float, bool, str]] = {
+    "rho0": (0.0, 1e5, True, "kg/m^3"), "G": (0.0, 1e13, True, "Pa"),
+    "c0": (0.0, 1e5, True, "m/s"), "S1": (0.0, 10.0, False, "1"), "S2": (-100.0, 100.0, False, "1"),
+    "S3": (-100.0, 100.0, False, "1"), "gamma0": (0.0, 10.0, False, "1"),
+    "a": (0.0, 10.0, False, "1"), "Y0": (0.0, 1e30, True, "Pa"), "Ep": (0.0, 1e13, False, "Pa"),
+    "cv": (0.0, 1e5, True, "J/(kg K)"), "alpha_v": (0.0, 1.0, False, "1/K"),
+    "T0": (0.0, 1e5, True, "K"), "B": (0.0, 1e10, False, "1/(Pa s)"),
+    "beta": (0.0, 10.0, True, "1"), "sigma_star": (0.0, 1e30, True, "Pa"),
+    "eta0": (0.0, 1e30, True, "Pa s"), "C_alpha": (0.0, 1e3, False, "1"),
+    "eps_u_star": (0.0, 1e30, True, "1"), "Lambda_omega": (0.0, 1e6, False, "1"),
+    "Lambda_alpha": (0.0, 1e6, False, "1"), "D_star": (0.0, math.inf, True, "J/kg"),
+    "omega0": (0.0, 1.0, False, "1"),
+}
+
+
+def check_material(m: Material) -> str | None:
+    """None when every parameter of ``m`` is a number in :data:`PARAM_RANGES`, else a message
+    naming the parameter, its unit and its allowed range.
+
+    >>> check_material(get_material("Cu-OFHC", Y0=-1.0))
+    "material 'Cu-OFHC': Y0 = -1.0 Pa is out of range, allowed (0, 1e+30]"
+    """
+    for key, (lo, hi, lo_open, unit) in PARAM_RANGES.items():
+        v = getattr(m, key)
+        ok = (isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)
+              and (v > lo if lo_open else v >= lo) and v <= hi
+              and (math.isfinite(v) or hi == math.inf))
+        if not ok:
+            return (f"material {m.name!r}: {key} = {v!r} {unit} is out of range, allowed "
+                    f"{'(' if lo_open else '['}{lo:g}, {hi:g}]")
+    if m.nu >= 0.5 or m.nu <= -1.0:
+        return f"material {m.name!r}: G = {m.G:g} Pa and K = rho0 c0^2 give Poisson's ratio {m.nu:g}"
+    return None
 
 
 def get_material(name: str | Material, **overrides: Any) -> Material:

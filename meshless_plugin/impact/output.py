@@ -3,13 +3,12 @@
 
 from __future__ import annotations
 
-import os
 from typing import Any, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
-from ..io import atomic_write
+from ..io import atomic_path, atomic_write
 from ..io import write_csv as io_write_csv
 from .state import ParticleState
 
@@ -34,12 +33,19 @@ def _point_data(st: ParticleState) -> dict[str, np.ndarray]:
 
 
 def write_vtu(path: str, st: ParticleState) -> None:
-    """One VTU file of the particles (vertex cells) at their current positions."""
+    """One VTU file of the particles (vertex cells) at their current positions, written to a
+    temporary file in the same folder and renamed. A non-finite field is refused
+    (``ValueError`` naming it): nothing non-finite is written as if it were a field."""
     import meshio
 
     pts = st.X + st.u
+    data = _point_data(st)
+    bad = [k for k, v in {"positions": pts, **data}.items() if not np.isfinite(v).all()]
+    if bad:
+        raise ValueError(f"write_vtu {path!r}: non-finite {', '.join(bad)}; not written")
     cells = [("vertex", np.arange(st.n, dtype=np.int64).reshape(-1, 1))]
-    meshio.Mesh(pts, cells, point_data=_point_data(st)).write(path)
+    with atomic_path(path) as tmp:
+        meshio.Mesh(pts, cells, point_data=data).write(str(tmp), file_format="vtu")
 
 
 def write_pvd(path: str, entries: Sequence[tuple[float, str]]) -> None:
@@ -50,7 +56,7 @@ def write_pvd(path: str, entries: Sequence[tuple[float, str]]) -> None:
     for t, f in entries:
         lines.append(f'    <DataSet timestep="{t:.9e}" group="" part="0" file="{f}"/>')
     lines += ["  </Collection>", "</VTKFile>", ""]
-    with open(path, "w") as fh:
+    with atomic_write(path) as fh:
         fh.write("\n".join(lines))
 
 
@@ -104,7 +110,8 @@ def plot_probes(path: str, history: dict[str, npt.NDArray[np.float64]],
     if title:
         axes[0, 0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(str(tmp), dpi=110, format="png")
     plt.close(fig)
 
 
@@ -135,7 +142,8 @@ def plot_fields(path: str, st: ParticleState, fields: Sequence[str], title: str 
     axes[-1, 0].set_xlabel("x [mm]")
     axes[0, 0].set_title(title or f"t = {st.t * 1e6:.3f} us")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(str(tmp), dpi=110, format="png")
     plt.close(fig)
 
 
@@ -145,9 +153,9 @@ def save_checkpoint(path: str, st: ParticleState, extra: dict[str, Any]) -> None
     data["meta/t"] = np.array(st.t)
     data["meta/step"] = np.array(st.step)
     data.update({f"extra/{k}": np.asarray(v) for k, v in extra.items()})
-    tmp = path + ".tmp.npz"
-    np.savez(tmp, **data)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:  # same folder, same suffix (.npz), renamed into place
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **data)
 
 
 def load_checkpoint(path: str, st: ParticleState) -> dict[str, np.ndarray]:

@@ -8,7 +8,6 @@ See ``meshless_plugin/impact/scenes/*.toml`` and ``docs/impact.md``.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import os
@@ -19,12 +18,20 @@ import numba
 import numpy as np
 
 from .._parallel import raise_collectively
+from ..io import write_json_atomic
 from ..io.scenes import read_scene_toml
 from .bodies import Body, create_box_body, create_gmsh_body
 from .integrator import LeapfrogIntegrator, NonFiniteStateError
-from .materials import get_material
-from .output import (load_checkpoint, plot_fields, plot_probes, save_checkpoint, write_csv,
-                     write_pvd, write_vtu)
+from .materials import check_material, get_material
+from .output import (
+    load_checkpoint,
+    plot_fields,
+    plot_probes,
+    save_checkpoint,
+    write_csv,
+    write_pvd,
+    write_vtu,
+)
 from .probes import BackSurfaceProbe, GaugeProbe, ProbeSet, plateau
 from .scheme import TLSPHScheme
 
@@ -66,77 +73,203 @@ def _unknown(where: str, d: Any, allowed: set[str]) -> str | None:
     return None
 
 
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _num(key: str, v: Any, lo: float = -math.inf, hi: float = math.inf, *,
+         lo_open: bool = False, finite: bool = True) -> str | None:
+    """None when ``v`` is a (finite) number in the range, else a message naming ``key``."""
+    rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if finite or hi < math.inf else ']'}"
+    if not _is_num(v) or (finite and not math.isfinite(v)) or math.isnan(v):
+        return f"scene key {key!r} must be a finite number in {rng}, got {v!r}"
+    if v < lo or v > hi or (lo_open and v == lo):
+        return f"scene key {key!r} must be in {rng}, got {v!r}"
+    return None
+
+
+def _int(key: str, v: Any, lo: int, hi: int) -> str | None:
+    if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+        return f"scene key {key!r} must be an integer in [{lo}, {hi}], got {v!r}"
+    return None
+
+
+def _vec(key: str, v: Any, dim: int) -> str | None:
+    if (not isinstance(v, list) or len(v) != dim
+            or not all(_is_num(x) and math.isfinite(x) for x in v)):
+        return f"scene key {key!r} must be a list of {dim} finite numbers, got {v!r}"
+    return None
+
+
+#: refused above this many particles per body (memory: ~2 kB per particle with its pairs)
+MAX_PARTICLES = 20_000_000
+#: default bound on the number of steps (the ``max_steps`` key overrides it)
+MAX_STEPS = 10_000_000
+_NAME_OK = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.-+")
+
+
+def _body_count(b: dict[str, Any], dim: int) -> float:
+    lo, hi = np.asarray(b["lo"], float), np.asarray(b["hi"], float)
+    if "spacing" in b:
+        dx = float(b["spacing"])
+    else:
+        dx = (hi[b.get("across_axis", 1)] - lo[b.get("across_axis", 1)]) / b["particles_across"]
+    return float(np.prod(np.ceil((hi - lo) / dx - 1e-9)))
+
+
+def _validate_body(b: dict[str, Any], where: str, dim: int) -> str | None:
+    msg = _unknown(where, b, _BODY)
+    if msg:
+        return msg
+    if not isinstance(b.get("name", ""), str):
+        return f"scene key '{where}.name' must be a string, got {b['name']!r}"
+    if not isinstance(b.get("material"), str):
+        return f"scene key '{where}.material' must name a material card, got {b.get('material')!r}"
+    ov = b.get("material_overrides", {})
+    if not isinstance(ov, dict):
+        return f"scene key '{where}.material_overrides' must be a table, got {ov!r}"
+    for k, v in ov.items():
+        if not _is_num(v):
+            return (f"scene key '{where}.material_overrides.{k}' must be a number, "
+                    f"got {type(v).__name__} {v!r}")
+    try:
+        mat = get_material(b["material"], **ov)
+    except ValueError as err:
+        return f"scene key '{where}.material': {err}"
+    msg = check_material(mat)
+    if msg:
+        return f"scene key '{where}.material' ({b['material']!r} with overrides): {msg}"
+    shape = b.get("shape", "box")
+    if shape not in ("box", "gmsh"):
+        return f"scene key '{where}.shape' must be 'box' or 'gmsh', got {shape!r}"
+    if shape == "box":
+        for key in ("lo", "hi"):
+            msg = _vec(f"{where}.{key}", b.get(key), dim)
+            if msg:
+                return msg
+        if not all(h > lo for lo, h in zip(b["lo"], b["hi"])):
+            return f"scene key '{where}.hi' must exceed '{where}.lo' on every axis, got {b['hi']!r}"
+        if ("spacing" in b) == ("particles_across" in b):
+            return f"scene body '{where}' needs exactly one of 'spacing' or 'particles_across'"
+        if "spacing" in b:
+            msg = _num(f"{where}.spacing", b["spacing"], 0.0, lo_open=True)
+        else:
+            msg = (_int(f"{where}.particles_across", b["particles_across"], 1, 10**6)
+                   or _int(f"{where}.across_axis", b.get("across_axis", 1), 0, dim - 1))
+        if msg:
+            return msg
+        n = _body_count(b, dim)
+        if n > MAX_PARTICLES:
+            return (f"scene body '{where}' would have {n:.3g} particles (more than "
+                    f"{MAX_PARTICLES:.0e}); raise '{where}.spacing' or lower "
+                    f"'{where}.particles_across'")
+    else:
+        if not isinstance(b.get("geometry"), str) or "mesh_size" not in b:
+            return f"scene body '{where}' (shape 'gmsh') needs 'geometry' (a path) and 'mesh_size'"
+        msg = _num(f"{where}.mesh_size", b["mesh_size"], 0.0, lo_open=True)
+        if msg:
+            return msg
+    v = b.get("velocity", [0.0] * dim)
+    msg = _vec(f"{where}.velocity", v, dim)
+    if msg:
+        return msg
+    speed = math.sqrt(sum(x * x for x in v))
+    if speed >= mat.c0:
+        return (f"scene key '{where}.velocity': the speed {speed:g} m/s must be below the bulk "
+                f"sound speed c0 = {mat.c0:g} m/s of {mat.name!r} (the Mie-Gruneisen fit of "
+                "Eq. (3.28) holds only for subsonic impacts)")
+    msg = (_num(f"{where}.perturbation", b.get("perturbation", 0.0), 0.0, 0.5)
+           or _int(f"{where}.seed", b.get("seed", 0), 0, 2**32 - 1))
+    if msg:
+        return msg
+    if b.get("perturbation", 0.0) >= 0.5:
+        return f"scene key '{where}.perturbation' must be in [0, 0.5), got {b['perturbation']!r}"
+    return None
+
+
+def _overlaps(bodies: list[dict[str, Any]], dim: int) -> str | None:
+    boxes = [(i, b["lo"], b["hi"]) for i, b in enumerate(bodies) if b.get("shape", "box") == "box"]
+    for a in range(len(boxes)):
+        for c in range(a + 1, len(boxes)):
+            (i, lo1, hi1), (j, lo2, hi2) = boxes[a], boxes[c]
+            ov = [min(hi1[d], hi2[d]) - max(lo1[d], lo2[d]) for d in range(dim)]
+            if all(o > 1e-12 * max(abs(hi1[d]) + abs(lo1[d]), 1e-300) for d, o in enumerate(ov)):
+                return (f"scene keys 'bodies[{i}]' and 'bodies[{j}]': the boxes overlap "
+                        f"(by {', '.join(f'{o:.3g}' for o in ov)} m per axis); bodies may touch "
+                        "but not overlap")
+    return None
+
+
 def validate_scene(scene: dict[str, Any]) -> str | None:
-    """Check keys and values; returns an error message naming the offending key, or None."""
+    """Check keys, types, ranges and units of every key; returns an error message naming the
+    offending key and its allowed range, or None. Nothing is built."""
     msg = _unknown("", scene, _TOP)
     if msg:
         return msg
     if scene.get("task", "impact") != "impact":
         return f"scene key 'task' must be 'impact', got {scene.get('task')!r}"
+    name = scene.get("name")
+    if name is not None and (not isinstance(name, str) or not name or not set(name) <= _NAME_OK
+                             or name.startswith(".")):
+        return (f"scene key 'name' must be a non-empty string of letters, digits and _ . - + "
+                f"(it names output files; no '/'), got {name!r}")
     dim = scene.get("dim", 3)
-    if dim not in (2, 3):
+    if isinstance(dim, bool) or dim not in (2, 3):
         return f"scene key 'dim' must be 2 or 3, got {dim!r}"
-    t_end = scene.get("t_end")
-    if not isinstance(t_end, (int, float)) or not t_end > 0:
-        return f"scene key 't_end' must be a positive number, got {t_end!r}"
+    msg = (_num("t_end", scene.get("t_end"), 0.0, lo_open=True)
+           or _int("max_steps", scene.get("max_steps", MAX_STEPS), 1, 10**12)
+           or _int("threads", scene.get("threads", 1), 1, 4096))
+    if msg:
+        return msg
+    if "dt_max" in scene:
+        msg = _num("dt_max", scene["dt_max"], 0.0, lo_open=True, finite=False)
+        if msg:
+            return msg
     bodies = scene.get("bodies")
     if not isinstance(bodies, list) or not bodies:
         return "scene key 'bodies' must be a non-empty array of tables ([[bodies]])"
     names = []
     for i, b in enumerate(bodies):
-        where = f"bodies[{i}]"
-        msg = _unknown(where, b, _BODY)
+        msg = _validate_body(b, f"bodies[{i}]", dim)
         if msg:
             return msg
         names.append(b.get("name", f"body{i}"))
-        try:
-            get_material(b.get("material", ""), **b.get("material_overrides", {}))
-        except ValueError as err:
-            return f"scene key '{where}.material': {err}"
-        shape = b.get("shape", "box")
-        if shape not in ("box", "gmsh"):
-            return f"scene key '{where}.shape' must be 'box' or 'gmsh', got {shape!r}"
-        if shape == "box":
-            for key in ("lo", "hi"):
-                v = b.get(key)
-                if not isinstance(v, list) or len(v) != dim:
-                    return f"scene key '{where}.{key}' must be a list of {dim} numbers, got {v!r}"
-            if ("spacing" in b) == ("particles_across" in b):
-                return f"scene body '{where}' needs exactly one of 'spacing' or 'particles_across'"
-        elif "geometry" not in b or "mesh_size" not in b:
-            return f"scene body '{where}' (shape 'gmsh') needs 'geometry' and 'mesh_size'"
-        v = b.get("velocity", [0.0] * dim)
-        if not isinstance(v, list) or len(v) != dim:
-            return f"scene key '{where}.velocity' must be a list of {dim} numbers, got {v!r}"
-        pert = b.get("perturbation", 0.0)
-        if not 0.0 <= pert < 0.5:
-            return f"scene key '{where}.perturbation' must be in [0, 0.5), got {pert!r}"
+    if len(set(names)) != len(names):
+        return f"scene key 'bodies': body names must be distinct, got {names!r}"
+    msg = _overlaps(bodies, dim)
+    if msg:
+        return msg
     sym = scene.get("symmetry", {})
     msg = _unknown("symmetry", sym, _SYM)
     if msg:
         return msg
-    for pl in sym.get("planes", []):
-        if not (isinstance(pl, list) and len(pl) == 2 and pl[0] in range(dim)):
-            return f"scene key 'symmetry.planes' entries must be [axis, coordinate], got {pl!r}"
+    planes = sym.get("planes", [])
+    if not isinstance(planes, list):
+        return f"scene key 'symmetry.planes' must be a list of [axis, coordinate], got {planes!r}"
+    for pl in planes:
+        if not (isinstance(pl, list) and len(pl) == 2 and not isinstance(pl[0], bool)
+                and pl[0] in range(dim) and _is_num(pl[1]) and math.isfinite(pl[1])):
+            return (f"scene key 'symmetry.planes' entries must be [axis in 0..{dim - 1}, "
+                    f"finite coordinate], got {pl!r}")
     try:
         TLSPHScheme(**scene.get("scheme", {}))
-    except ValueError as err:
+    except (ValueError, TypeError) as err:
         return f"scene key 'scheme': {err}"
     if scene.get("scheme", {}).get("axisymmetric", False):
         if dim != 2:
             return f"scene key 'scheme.axisymmetric' needs dim = 2 (axes z, r), got dim = {dim!r}"
         if not scene.get("scheme", {}).get("specialised", True):
             return "scene key 'scheme.axisymmetric' needs 'scheme.specialised' = true"
-        for pl in sym.get("planes", []):
+        for pl in planes:
             if pl[0] == 1 and pl[1] != 0.0:
                 return ("scene key 'symmetry.planes': in axisymmetry the only plane normal to "
                         f"r (axis 1) is the axis [1, 0.0], got {pl!r}")
-        for i, b in enumerate(scene.get("bodies", [])):
+        for i, b in enumerate(bodies):
             if b.get("shape", "box") == "box" and "lo" in b and b["lo"][1] < 0.0:
                 return (f"scene key 'bodies[{i}].lo' must have r = lo[1] >= 0 in "
                         f"axisymmetry (the axis is r = 0), got {b['lo']!r}")
     pr = scene.get("probes", {})
-    msg = _unknown("probes", pr, _PROBES)
+    msg = _unknown("probes", pr, _PROBES) or _int("probes.every", pr.get("every", 1), 1, 10**9)
     if msg:
         return msg
     if "back_surface" in pr:
@@ -146,18 +279,53 @@ def validate_scene(scene: dict[str, Any]) -> str | None:
         if pr["back_surface"].get("body") not in names:
             return (f"scene key 'probes.back_surface.body' must name a body "
                     f"({', '.join(names)}), got {pr['back_surface'].get('body')!r}")
-    for j, g in enumerate(pr.get("gauges", [])):
+        msg = _int("probes.back_surface.axis", pr["back_surface"].get("axis", 0), 0, dim - 1)
+        if msg:
+            return msg
+    gauges = pr.get("gauges", [])
+    if not isinstance(gauges, list):
+        return f"scene key 'probes.gauges' must be an array of tables, got {gauges!r}"
+    for j, g in enumerate(gauges):
         msg = _unknown(f"probes.gauges[{j}]", g, _GAUGE)
         if msg:
             return msg
         if g.get("body") not in names:
             return f"scene key 'probes.gauges[{j}].body' must name a body, got {g.get('body')!r}"
-        if not isinstance(g.get("point"), list) or len(g["point"]) != dim:
-            return f"scene key 'probes.gauges[{j}].point' must be a list of {dim} numbers"
+        msg = (_vec(f"probes.gauges[{j}].point", g.get("point"), dim)
+               or _int(f"probes.gauges[{j}].axis", g.get("axis", 0), 0, dim - 1))
+        if msg:
+            return msg
+        if not isinstance(g.get("name", "gauge"), str) or not set(g.get("name", "g")) <= _NAME_OK:
+            return (f"scene key 'probes.gauges[{j}].name' must be a string of letters, digits "
+                    f"and _ . - +, got {g.get('name')!r}")
     out = scene.get("output", {})
     msg = _unknown("output", out, _OUTPUT)
     if msg:
         return msg
+    for key, lo in (("vtu_every", 0), ("checkpoint_every", 0), ("check_every", 1)):
+        if key in out:
+            msg = _int(f"output.{key}", out[key], lo, 10**9)
+            if msg:
+                return msg + (" (the finiteness guard runs on every step and cannot be switched "
+                              "off; check_every is the period of the full per-field check)"
+                              if key == "check_every" else "")
+    for key in ("png", "progress"):
+        if key in out and not isinstance(out[key], bool):
+            return f"scene key 'output.{key}' must be true or false, got {out[key]!r}"
+    if "dir" in out and (not isinstance(out["dir"], str) or not out["dir"]):
+        return f"scene key 'output.dir' must be a non-empty path string, got {out['dir']!r}"
+    snaps = out.get("snapshots", [])
+    if not isinstance(snaps, list) or not all(_is_num(t) and math.isfinite(t) and t >= 0
+                                              for t in snaps):
+        return f"scene key 'output.snapshots' must be a list of times >= 0 [s], got {snaps!r}"
+    fields = out.get("fields", [])
+    if not isinstance(fields, list) or not all(isinstance(f, str) for f in fields):
+        return f"scene key 'output.fields' must be a list of field names, got {fields!r}"
+    restart = out.get("restart")
+    if restart is not None:
+        if not isinstance(restart, str) or not os.path.isfile(restart):
+            return (f"scene key 'output.restart' must name an existing checkpoint file (.npz), "
+                    f"got {restart!r}")
     return None
 
 
@@ -281,7 +449,7 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
     every = int(scene.get("probes", {}).get("every", 1))
     vtu_every = int(out.get("vtu_every", 0))
     ck_every = int(out.get("checkpoint_every", 0))
-    check_every = int(out.get("check_every", 20))
+    check_every = int(out.get("check_every", 20))  # the full per-field check; the guard is per step
     snapshots = [float(s) for s in out.get("snapshots", [])]
     fields = out.get("fields", ["plastic_strain", "pressure", "damage_volumetric",
                                 "temperature", "dissipation_integral"])
@@ -290,7 +458,11 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
         os.makedirs(outdir, exist_ok=True)
     restart = out.get("restart")
     if restart:
-        extra = load_checkpoint(restart, st)
+        try:
+            extra = load_checkpoint(restart, st)
+        except (OSError, KeyError, EOFError, ValueError) as err:
+            raise ValueError(f"scene key 'output.restart': {restart!r} is not a checkpoint of "
+                             f"this scene ({type(err).__name__}: {err})") from None
         sc.pairs.active[:] = extra["active"]
         if not extra["active"].all():
             sc.refresh_pairs()
@@ -306,13 +478,13 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
     else:
         probes.record(it)
     t_end = float(scene["t_end"])
-    max_steps = int(scene.get("max_steps", 10**9))
+    max_steps = int(scene.get("max_steps", MAX_STEPS))
     pvd: list[tuple[float, str]] = []
 
     def dump_vtu() -> None:
         if rank0 and vtu_every:
             f = f"{name}_{st.step:07d}.vtu"
-            write_vtu(os.path.join(outdir, f), st)
+            write_vtu(os.path.join(outdir, f), st)  # the state passed the guard of this step
             pvd.append((st.t, f))
             write_pvd(os.path.join(outdir, f"{name}.pvd"), pvd)
             files["vtu"].append(os.path.join(outdir, f))
@@ -333,19 +505,20 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
                                   "{postfix}")
         except ImportError:  # pragma: no cover
             bar = None
-    dump_vtu()
     t_run = time.perf_counter()
     steps0 = st.step
     snap_i = 0
     while snap_i < len(snapshots) and snapshots[snap_i] <= st.t:
         snap_i += 1
     try:
+        it.check_finite()  # the initial (or restarted) state, before any output
+        dump_vtu()
         while st.t < t_end * (1 - 1e-12) and st.step < max_steps:
             it.dt = min(it.dt, t_end - st.t) if t_end - st.t > 1e-3 * it.dt else it.dt
-            it.step()
+            it.step()  # guarded: raises NonFiniteStateError before any search or output
             if st.step % every == 0:
                 probes.record(it)
-            if check_every and st.step % check_every == 0:
+            if st.step % check_every == 0:
                 it.check_finite()
             if vtu_every and st.step % vtu_every == 0:
                 dump_vtu()
@@ -358,7 +531,7 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
                          "dt": it.dt, "contact_energy": sc.contact_energy}
                 extra.update({f"contact_{k}": v for k, v in sc.contact.state().items()})
                 extra.update({f"hist_{k}": np.asarray(v) for k, v in probes.history.items()})
-                save_checkpoint(ck, st, extra)
+                save_checkpoint(ck, st, extra)  # temporary file + rename
                 files["checkpoints"].append(ck)
             if bar is not None:
                 bar.n = st.t * 1e6
@@ -384,11 +557,14 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
     energy = {"initial": float(E[0]), "final": float(E[-1]),
               "max_rel_drift": float(np.max(np.abs(E - E[0])) / abs(E[0])) if E[0] else None}
     nsteps = st.step - steps0
+    ended_by = ("t_end" if st.t >= t_end * (1 - 1e-12) else
+                "max_steps" if status == "ok" else status)
     result = {
         "task": "impact", "name": name, "scene_path": scene_path, "status": status,
         "error": error, "dim": dim, "n_particles": st.n, "n_pairs": sc.pairs.n_pairs,
-        "steps": st.step, "t_final": st.t, "bodies": [repr(b) for b in bodies],
-        "materials": {m.name: m.as_dict() for m in sc.materials},
+        "steps": st.step, "t_final": st.t, "t_end": t_end, "max_steps": max_steps,
+        "ended_by": ended_by, "bodies": [repr(b) for b in bodies],
+        "materials": [{"body": b.name, **b.material.as_dict()} for b in bodies],
         "scheme": sc.options, "summary": summary, "energy": energy,
         "probes": {k: v.tolist() for k, v in hist.items()},
         "performance": {"setup_s": t_setup, "run_s": t_run, "threads": numba.get_num_threads(),
@@ -399,15 +575,15 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
     }
     if rank0:
         csv = os.path.join(outdir, f"{name}_probes.csv")
-        write_csv(csv, hist)
         files["csv"] = csv
-        if out.get("png", True) and probes.probes:
-            png = os.path.join(outdir, f"{name}_probes.png")
-            plot_probes(png, hist, [p.name for p in probes.probes], title=name)
+        png = os.path.join(outdir, f"{name}_probes.png")
+        want_png = bool(out.get("png", True) and probes.probes)
+        if want_png:
             files["png"].append(png)
-        if json_path:
-            os.makedirs(os.path.dirname(os.path.abspath(json_path)), exist_ok=True)
-            with open(json_path, "w") as f:
-                json.dump(result, f, indent=1, default=float)
+        if json_path:  # the record first (strict JSON: a non-finite number becomes null)
+            write_json_atomic(json_path, result)
+        write_csv(csv, hist)
+        if want_png:
+            plot_probes(png, hist, [p.name for p in probes.probes], title=name)
     raise_collectively(comm, error["message"] if error else None, RuntimeError)
     return result
