@@ -181,12 +181,12 @@ def test_search_fused_into_the_rows_gives_the_rows_of_the_stored_neighbours(comm
 def test_radial_row_kernel_equals_the_general_row_kernel(scheme, dim):
     """The lean kernel for the radial gradient (2.31) and the kernel for any gradient definition,
     called directly on the same neighbour lists with gdef = 0, give the same rows."""
+    from mpi4py import MPI
+
     from meshless_plugin.cloud import find_neighbours
     from meshless_plugin.kernels import get_kernel
     from meshless_plugin.operators import _isotropic_jit as jit
     from meshless_plugin.operators.isotropic import ISOTROPIC_SCHEMES
-
-    from mpi4py import MPI
 
     n = {1: [40], 2: [15, 12], 3: [6, 6, 5]}[dim]
     c = create_box_cloud([[0.0, 1.0]] * dim, n, smoothing_factor=1.4, perturbation=0.25, seed=7,

@@ -92,7 +92,8 @@ def main() -> None:
                     help="'auto' (Dirichlet rows scaled to the mean diagonal) or a number (1: identity rows)")
     args = ap.parse_args()
     global DIRICHLET_DIAGONAL
-    DIRICHLET_DIAGONAL = args.dirichlet_diagonal if args.dirichlet_diagonal == "auto" else float(args.dirichlet_diagonal)
+    dd = args.dirichlet_diagonal
+    DIRICHLET_DIAGONAL = dd if dd == "auto" else float(dd)
     out = Path(args.out)
     comm = MPI.COMM_WORLD
     base = load_scene("spe10_layer85_60x60")

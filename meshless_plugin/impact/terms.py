@@ -10,6 +10,7 @@ pass's own file, so after editing this module remove ``meshless_plugin/impact/__
 touch ``passes2d.py`` and ``passes3d.py``, to have the passes compiled again.) The step loop
 runs two parallel passes and no Python loop over particles:
 
+================ ===============================================================================
 ``kinematics``   :func:`deformation_gradient` (2.45) and its rate, density from ``det F`` (2.44)
 ``constitutive`` :func:`stress_update`: Jaumann rate (3.33), radial return (3.42)-(3.49),
                  damage (3.34), Mie-Gruneisen (3.28), energy (2.52), heating (3.23),
@@ -17,6 +18,7 @@ runs two parallel passes and no Python loop over particles:
                  then :func:`corrected_stress` for the force pass
 ``forces``       :func:`pair_force`: stress force (2.50) and hourglass control (Ganzenmueller
                  2015) of one pair; :func:`contact_forces` (3.71)-(3.72)
+================ ===============================================================================
 
 Notes
 -----

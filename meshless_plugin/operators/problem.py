@@ -358,10 +358,10 @@ class LinearProblem:
     **scheme_options : passed to the assembler (``gamma_star_fallback``, ``normalization``,
         ``diagonal_mean``, ``diagonal_part``, ``allow_zero_rows``).
 
-    Attributes (after :meth:`assemble`)
+    Attributes
     ----------
-    operator : the assembled operator (``A``, ``row_kind``, ``dirichlet_scale`` ...)
-    A, b : the PETSc matrix and right-hand side
+    operator : the assembled operator (``A``, ``row_kind``, ``dirichlet_scale`` ...), set by :meth:`assemble`
+    A, b : the PETSc matrix and right-hand side, set by :meth:`assemble`
     solver : :class:`SolverInfo` of the last solve
     times : seconds of ``coefficient``, ``assemble``, ``rhs``, ``setup``, ``solve``
     """

@@ -7,11 +7,13 @@ may be given.
 
 Modules
 -------
+================ ==================================================================================
 problem          :class:`Problem`, :func:`cell_centres`, the boundary data of section 5.4.1
 cartesian        the generators (islands, fractures, SPE10, IMPES mobility sequences)
 discretisations  :func:`problem_operator`: one box problem as TPFA, FEM or M-SPH
 judge            :func:`solve_judged`: iterations to the residual tolerance and to an error of 1e-6
                  against a direct (MUMPS) solve
+================ ==================================================================================
 
 References
 ----------
