@@ -57,7 +57,9 @@ from ..cloud import Neighbours, PointCloud, find_neighbours
 from ..kernels import get_kernel, gradient_id
 from . import _tensor_jit as jit
 from .assembly import SplitCSR, create_aij, create_aij_split, row_kinds, scale_dirichlet_rows
+from .diagnostics import row_sign_diagnostics
 from .isotropic import _status_message
+from .monotone import assemble_monotone, divergence_of_tensor, positive_stencils
 
 __all__ = ["TENSOR_SCHEMES", "TensorOperator", "assemble_mmpfa", "check_tensor_field", "as_tensor_field"]
 
@@ -157,9 +159,9 @@ def assemble_mmpfa(cloud: PointCloud, K: Any, scheme: str = "mmpfa", kernel: str
     if scheme not in TENSOR_SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}: choose one of {', '.join(TENSOR_SCHEMES)}")
     if scheme == "mmpfa-monotone":  # positive LP stencils with a per-row certificate (monotone.py)
-        from .monotone import assemble_monotone
-
-        return assemble_monotone(cloud, K, kernel=kernel, dirichlet=dirichlet, neumann=neumann,
+        Kf = as_tensor_field(K, cloud.n_local, cloud.dim)
+        check_tensor_field(cloud, Kf)
+        return assemble_monotone(cloud, Kf, kernel=kernel, dirichlet=dirichlet, neumann=neumann,
                                  dirichlet_diagonal=dirichlet_diagonal)
     if diagonal_part not in ("consistent", "thesis"):
         raise ValueError(f"diagonal_part must be 'consistent' or 'thesis', got {diagonal_part!r}")
@@ -242,9 +244,6 @@ def repair_rows(cloud: PointCloud, A: PETSc.Mat, Kf, kind, fallback, neighbours:
     ``2K`` and first moments ``div K`` where one exists, else the positive stencil of least defect:
     the row then is monotone, not less consistent than the corner row it replaces). Collective;
     returns ``(A, n_repaired, reasons)`` with ``A`` unchanged (same object) where no row is flagged."""
-    from .diagnostics import row_sign_diagnostics
-    from .monotone import divergence_of_tensor, positive_stencils
-
     comm = cloud.comm
     n = cloud.n_owned
     ai, aj, av = A.getValuesCSR()

@@ -220,18 +220,19 @@ def assemble_monotone(cloud: PointCloud, K: Any, kernel: str = "cubic", dirichle
                       **unused: Any) -> MonotoneOperator:
     """Assemble the monotone scheme for ``-div(K grad u)`` (module docstring) into a PETSc AIJ matrix.
 
-    ``K`` as in :func:`~.mmpfa.assemble_mmpfa`; ``div_K`` (n_owned, dim): the divergence of the tensor
-    at the owned particles (``None``: least-squares estimate from ``K``; zero for a constant tensor)."""
-    from .mmpfa import as_tensor_field, check_tensor_field
-
+    ``K``: the checked tensor at every local particle, (n_local, dim, dim) (:func:`~.mmpfa.assemble_mmpfa`
+    with ``scheme="mmpfa-monotone"`` takes every other form and checks it); ``div_K`` (n_owned, dim):
+    the divergence of the tensor at the owned particles (``None``: least-squares estimate from ``K``)."""
     comm = cloud.comm
     kind = row_kinds(cloud.n_owned, dirichlet, neumann)
     raise_collectively(comm, "mmpfa-monotone: Neumann rows are not provided; use Dirichlet sides"
                        if (kind == 2).any() else None)
     k = get_kernel(kernel)
     dim, n = cloud.dim, cloud.n_owned
-    Kf = as_tensor_field(K, cloud.n_local, dim)
-    check_tensor_field(cloud, Kf)
+    Kf = np.asarray(K, np.float64)
+    if Kf.shape != (cloud.n_local, dim, dim):
+        raise ValueError(f"assemble_monotone: K of shape {Kf.shape}, expected ({cloud.n_local}, {dim}, {dim}); "
+                         "assemble_mmpfa(scheme='mmpfa-monotone') takes scalars and constant tensors")
     t0 = time.perf_counter()
     nb = find_neighbours(cloud, k.support)
     if div_K is None:
