@@ -1,6 +1,6 @@
 """Mirrored ghost cells of the cell layout (``[particles] boundary_layer = "mirror"``, section 4.5).
 
-The reading (docs/readings.md, "SPE10 boundary particles"): on the cell-centre lattice with
+The reading (docs/reports/readings.md, "SPE10 boundary particles"): on the cell-centre lattice with
 f = 0.5005, ghost cells mirrored across the faces and carrying the antisymmetric (Dirichlet) or
 symmetric (Neumann) reflection make M-SPH with the harmonic mean (4.65) and Scheme III (4.69) the
 TPFA scheme (4.4)-(4.5) up to a constant factor, so their solutions agree with TPFA's.

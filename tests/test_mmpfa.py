@@ -72,7 +72,8 @@ def test_scheme_iii_converges_on_a_heterogeneous_full_tensor(comm):
     """K(x) smooth, full, SPD (the 2D part of (4.87)); manufactured u = sin(x) e^y; order >= 1.
 
     On a lattice (the consistent diagonal part converges at order ~2 there); on 20 %-perturbed clouds
-    a variable anisotropic diagonal does not converge yet (see docs/mmpfa.md)."""
+    a variable anisotropic diagonal does not converge yet (see docs/reports/readings.md, "Scheme III
+    on perturbed clouds")."""
     def Kfield(X):
         x, y = X[:, 0], X[:, 1]
         k = np.empty((len(X), 2, 2))

@@ -3,7 +3,7 @@ r"""The full-tensor targets of Figs. 4.8-4.9: (4.86) and (4.87), 2D and 3D, ever
 The thesis reports the relative L2 error (4.81) of the new scheme (4.69)-(4.72) as 5.945e-4 for
 the constant tensor (4.86) and 1.958e-2 for the heterogeneous field (4.87), next to MPFA-O, TPFA
 and mimetic figures, without giving the exact solution, the resolution or the boundary data. Our
-reading (docs/readings.md): (4.86) with its entry (1,1) read as 200 (the printed tensor is
+reading (docs/reports/readings.md): (4.86) with its entry (1,1) read as 200 (the printed tensor is
 indefinite), the 2D cases are the leading 2x2 blocks, smooth manufactured solutions, Dirichlet data
 on the whole boundary, the shipped scenes' resolutions (41^2 in 2D, 13^3 in 3D). Every method of
 ``compare`` for a tensor scene runs on the same scene; the meshless Scheme III (``mmpfa``) row is

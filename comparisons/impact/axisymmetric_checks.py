@@ -1,4 +1,4 @@
-"""Measurements behind the axisymmetry section of docs/impact.md. Run::
+"""Measurements behind the axisymmetry section of docs/reports/impact.md. Run::
 
     ./setup.sh -- python comparisons/impact/axisymmetric_checks.py
 

@@ -3,7 +3,7 @@
 A scene (``task = "impact"``) names the bodies (boxes or gmsh geometries, a material card, an
 initial velocity), the symmetry planes, the scheme options (only the physics it enables --
 ``damage``, ``heating``, ``fracture`` -- is allocated and run), the probes and the output.
-See ``meshless_plugin/impact/scenes/*.toml`` and ``docs/impact.md``.
+See ``meshless_plugin/impact/scenes/*.toml`` and ``docs/reports/impact.md``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from ..io import write_json_atomic
 from ..io.scenes import read_scene_toml
 from .bodies import Body, create_box_body, create_gmsh_body
 from .integrator import LeapfrogIntegrator, NonFiniteStateError
-from .materials import check_material, get_material
+from .materials import MATERIALS, PARAM_RANGES, Material, check_material, get_material
 from .output import (
     load_checkpoint,
     plot_fields,
@@ -35,14 +35,14 @@ from .output import (
 from .probes import BackSurfaceProbe, GaugeProbe, ProbeSet, plateau
 from .scheme import TLSPHScheme
 
-__all__ = ["run_impact_scene", "load_scene", "validate_scene", "SCENE_DIR"]
+__all__ = ["run_impact_scene", "load_scene", "validate_scene", "scene_materials", "SCENE_DIR"]
 
 logger = logging.getLogger(__name__)
 
 SCENE_DIR = os.path.join(os.path.dirname(__file__), "scenes")
 
 _TOP = {"task", "name", "description", "dim", "t_end", "max_steps", "dt_max", "scheme", "bodies",
-        "symmetry", "probes", "output", "threads", "reference"}
+        "symmetry", "probes", "output", "threads", "reference", "materials"}
 _BODY = {"name", "material", "material_overrides", "shape", "lo", "hi", "spacing",
          "particles_across", "across_axis", "velocity", "perturbation", "seed", "geometry",
          "mesh_size"}
@@ -117,7 +117,65 @@ def _body_count(b: dict[str, Any], dim: int) -> float:
     return float(np.prod(np.ceil((hi - lo) / dx - 1e-9)))
 
 
-def _validate_body(b: dict[str, Any], where: str, dim: int) -> str | None:
+_MAT_REQUIRED = ("rho0", "G", "c0", "S1")
+
+
+def scene_materials(scene: dict[str, Any]) -> dict[str, Material] | str:
+    """The cards of the scene's ``[[materials]]`` tables, or a message naming the bad key.
+
+    Each table has a ``name`` (letters, digits, ``_ . - +``; not a shipped card's name), an
+    optional ``base`` (a shipped card to start from) and parameters of
+    :class:`~meshless_plugin.impact.materials.Material` in SI units; without ``base`` the
+    parameters ``rho0, G, c0, S1`` are required and the others take the dataclass defaults
+    (no damage, no fracture). Every value is checked for its type and its range
+    (:data:`~meshless_plugin.impact.materials.PARAM_RANGES`, units included in the message)."""
+    tabs = scene.get("materials", [])
+    if not isinstance(tabs, list):
+        return "scene key 'materials' must be an array of tables ([[materials]])"
+    cards: dict[str, Material] = {}
+    allowed = set(PARAM_RANGES) | {"name", "base", "notes"}
+    for i, t in enumerate(tabs):
+        where = f"materials[{i}]"
+        msg = _unknown(where, t, allowed)
+        if msg:
+            return msg
+        name = t.get("name")
+        if not isinstance(name, str) or not name or not set(name) <= _NAME_OK:
+            return (f"scene key '{where}.name' must be a string of letters, digits and _ . - +, "
+                    f"got {name!r}")
+        if name in MATERIALS or name in cards:
+            return (f"scene key '{where}.name': {name!r} is already a card "
+                    f"({', '.join([*MATERIALS, *cards])}); use 'base' to start from one")
+        params = {k: v for k, v in t.items() if k not in ("name", "base", "notes")}
+        for k, v in params.items():
+            lo, hi, lo_open, unit = PARAM_RANGES[k]
+            if not _is_num(v):
+                return (f"scene key '{where}.{k}' must be a number [{unit}] in "
+                        f"{'(' if lo_open else '['}{lo:g}, {hi:g}], got {type(v).__name__} {v!r}")
+        if not isinstance(t.get("notes", ""), str):
+            return f"scene key '{where}.notes' must be a string, got {t['notes']!r}"
+        if "base" in t:
+            if t["base"] not in MATERIALS:
+                return (f"scene key '{where}.base' must name a shipped card "
+                        f"({', '.join(MATERIALS)}), got {t['base']!r}")
+            mat = MATERIALS[t["base"]].with_overrides(name=name, **params)
+        else:
+            missing = [k for k in _MAT_REQUIRED if k not in params]
+            if missing:
+                return (f"scene key '{where}': a material from scratch needs "
+                        f"{', '.join(missing)} (or 'base' = a shipped card)")
+            mat = Material(name=name, **params)
+        if "notes" in t:
+            mat = mat.with_overrides(notes=t["notes"])
+        msg = check_material(mat)
+        if msg:
+            return f"scene key '{where}': {msg}"
+        cards[name] = mat
+    return cards
+
+
+def _validate_body(b: dict[str, Any], where: str, dim: int,
+                   cards: dict[str, Material] | None = None) -> str | None:
     msg = _unknown(where, b, _BODY)
     if msg:
         return msg
@@ -133,7 +191,7 @@ def _validate_body(b: dict[str, Any], where: str, dim: int) -> str | None:
             return (f"scene key '{where}.material_overrides.{k}' must be a number, "
                     f"got {type(v).__name__} {v!r}")
     try:
-        mat = get_material(b["material"], **ov)
+        mat = get_material((cards or {}).get(b["material"], b["material"]), **ov)
     except ValueError as err:
         return f"scene key '{where}.material': {err}"
     msg = check_material(mat)
@@ -228,9 +286,12 @@ def validate_scene(scene: dict[str, Any]) -> str | None:
     bodies = scene.get("bodies")
     if not isinstance(bodies, list) or not bodies:
         return "scene key 'bodies' must be a non-empty array of tables ([[bodies]])"
+    cards = scene_materials(scene)
+    if isinstance(cards, str):
+        return cards
     names = []
     for i, b in enumerate(bodies):
-        msg = _validate_body(b, f"bodies[{i}]", dim)
+        msg = _validate_body(b, f"bodies[{i}]", dim, cards)
         if msg:
             return msg
         names.append(b.get("name", f"body{i}"))
@@ -329,8 +390,8 @@ def validate_scene(scene: dict[str, Any]) -> str | None:
     return None
 
 
-def _make_body(b: dict[str, Any], i: int, dim: int) -> Body:
-    mat = get_material(b["material"], **b.get("material_overrides", {}))
+def _make_body(b: dict[str, Any], i: int, dim: int, cards: dict[str, Material]) -> Body:
+    mat = get_material(cards.get(b["material"], b["material"]), **b.get("material_overrides", {}))
     name = b.get("name", f"body{i}")
     vel = b.get("velocity", [0.0] * dim)
     if b.get("shape", "box") == "gmsh":
@@ -437,7 +498,9 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
     for b in bodies_cfg:
         if b.get("shape") == "gmsh" and not os.path.isabs(b["geometry"]):
             b["geometry"] = os.path.join(base, b["geometry"])
-    bodies = [_make_body(b, i, dim) for i, b in enumerate(bodies_cfg)]
+    cards = scene_materials(scene)
+    assert isinstance(cards, dict)  # validated above
+    bodies = [_make_body(b, i, dim, cards) for i, b in enumerate(bodies_cfg)]
     names = [b.name for b in bodies]
     sc = TLSPHScheme(**scene.get("scheme", {}))
     planes = [(int(a), float(c)) for a, c in scene.get("symmetry", {}).get("planes", [])]
