@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 import numpy.typing as npt
 from mpi4py import MPI
@@ -31,6 +32,25 @@ SIGN_TOL = 1e-12
 RANGE_TOL = 1e-9
 
 
+@numba.njit(cache=True)
+def _row_sums(indptr, indices, values, row_global):
+    """Per CSR row: diagonal, row sum, largest positive off-diagonal (0 if none), largest |off-diagonal|."""
+    nr = len(indptr) - 1
+    diag, rsum, pos, mag = np.zeros(nr), np.zeros(nr), np.zeros(nr), np.zeros(nr)
+    for i in range(nr):
+        for k in range(indptr[i], indptr[i + 1]):
+            v = values[k]
+            rsum[i] += v
+            if indices[k] == row_global[i]:
+                diag[i] += v
+            else:
+                if v > pos[i]:
+                    pos[i] = v
+                if abs(v) > mag[i]:
+                    mag[i] = abs(v)
+    return diag, rsum, pos, mag
+
+
 def row_sign_diagnostics(indptr: npt.NDArray[np.integer], indices: npt.NDArray[np.integer],
                          values: npt.NDArray[np.float64], row_global: npt.NDArray[np.integer],
                          tol: float = SIGN_TOL) -> dict[str, npt.NDArray]:
@@ -39,22 +59,8 @@ def row_sign_diagnostics(indptr: npt.NDArray[np.integer], indices: npt.NDArray[n
     (``offdiag_ratio``), ``|row sum| / diag`` (``row_sum_defect``) and ``m_pattern`` (diag > 0 and no
     off-diagonal entry above ``tol * diag``)."""
     indptr = np.asarray(indptr, np.int64)
-    nr = len(indptr) - 1
-    rows = np.repeat(np.arange(nr), np.diff(indptr))
-    on_diag = np.asarray(indices, np.int64) == np.asarray(row_global, np.int64)[rows]
-    v = np.asarray(values, np.float64)
-    diag = np.bincount(rows[on_diag], weights=v[on_diag], minlength=nr)
-    rsum = np.bincount(rows, weights=v, minlength=nr)
-    starts = indptr[:-1]
-    empty = np.diff(indptr) == 0
-
-    def row_max(a: npt.NDArray) -> npt.NDArray:  # max over each row of a >= 0 (0 for an empty row)
-        m = np.maximum.reduceat(np.append(a, 0.0), np.minimum(starts, len(a))) if nr else np.zeros(0)
-        return np.where(empty, 0.0, m)
-
-    offv = np.where(on_diag, 0.0, v)
-    pos = row_max(np.maximum(offv, 0.0))
-    mag = row_max(np.abs(offv))
+    diag, rsum, pos, mag = _row_sums(indptr, np.asarray(indices, np.int64), np.asarray(values, np.float64),
+                                     np.asarray(row_global, np.int64))
     with np.errstate(divide="ignore", invalid="ignore"):
         d = np.where(diag > 0, diag, np.nan)
         pr, orat, rdef = pos / d, mag / d, np.abs(rsum) / d
