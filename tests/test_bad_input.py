@@ -172,7 +172,8 @@ ISSUE_14_REFUSED = [
     ({"solver": {"ksp_type": "nonesuch"}}, r"\[solver\] ksp_type = 'nonesuch': PETSc does not take it: Unknown type"),
     ({"solver": {"ksp_type": "gmres", "ksp_rtol": "abc"}}, r"\[solver\] ksp_rtol = 'abc': PETSc does not take it"),
     ({"solver": {"ksp_type": "gmres", "pc_type": "nope"}}, r"\[solver\] pc_type = 'nope'"),
-    ({"solver": {"ksp_type": "gmres", "ksp_rtoll": 1e-8}}, r"\[solver\] unknown or unused PETSc option\(s\): ksp_rtoll"),
+    ({"solver": {"ksp_type": "gmres", "ksp_rtoll": 1e-8}},
+     r"\[solver\] unknown or unused PETSc option\(s\): ksp_rtoll"),
     ({"solver": {"ksp_type": "cg", "pc_type": "icc"}}, r"\[solver\] ksp_type = 'cg', pc_type = 'icc': .*symmetric"),
     ({"domain__box": [[0.0, 1e-300], [0.0, 1.0]]}, r"\[domain\] box = .*extent"),
 ]
@@ -277,3 +278,11 @@ def test_issue_14_expression_budget_accepts_the_shipped_forms():
     sol = expression_solution("x**2 * y", 2, mobility=["1 + x", "2"])
     # -div(K grad u) = -(d_x((1 + x) 2 x y) + d_y(2 x^2)) = -(2 x y + 2 (1 + x) y) = -2 at (0.5, 0.5)
     assert np.allclose(sol.source(np.array([[0.5, 0.5]])), -(2 * 0.5 * 0.5 + 2 * 1.5 * 0.5))
+
+
+def test_fuzz_finding_sides_without_a_condition_are_refused():
+    """Found by tests/test_fuzz_darcy.py: dirichlet = ['xmin'] alone left three sides with meshless rows
+    and no condition; the answer was l2_rel = 1.17 with exit 0."""
+    with pytest.raises(SceneError, match=r"\[boundary\] side\(s\) xmax, ymin, ymax have no condition"):
+        parse_scene(scene(boundary={"dirichlet": ["xmin"], "neumann": []}))
+    parse_scene(scene(boundary={"dirichlet": ["xmin"], "neumann": ["xmax", "ymin", "ymax"]}))

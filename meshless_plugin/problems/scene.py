@@ -443,6 +443,11 @@ def _parse_scene(data: dict[str, Any], path: str | None) -> Scene:
         raise SceneError("[boundary] a 'solve' scene needs dirichlet and/or neumann sides")
     if task == "solve" and not boundary["dirichlet"]:
         raise SceneError("[boundary] dirichlet: a pure Neumann problem is singular; give at least one Dirichlet side")
+    free = [side for side in SIDES[: 2 * dim] if side not in boundary["dirichlet"] and side not in boundary["neumann"]]
+    if task == "solve" and free:
+        raise SceneError(f"[boundary] side(s) {', '.join(free)} have no condition: list every side of the box under "
+                         "dirichlet or neumann (a meshless row at a boundary particle is no boundary condition: the "
+                         "answer would be wrong)")
     if task == "operator" and "solution" not in exact:
         raise SceneError("missing key [exact] solution: task = 'operator' applies the operator to it")
     if boundary["dirichlet"] and "dirichlet_value" not in boundary and "solution" not in exact:
