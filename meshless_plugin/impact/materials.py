@@ -12,7 +12,11 @@ follows (all are scene-overridable):
   ``S1``, ``gamma0`` and ``a`` and its yield stress ``Y0`` are Steinberg's Ti-6Al-4V values (1991);
 * the damage exponent ``beta`` of Eq. (3.34) is not printed; ``beta = 1`` matches the unit of
   ``B`` ((Pa s)^-1);
-* the specific heats of Al, Cu and PMMA are handbook values (they only matter with ``heating``).
+* the specific heats of Al, Cu and PMMA are handbook values (they only matter with ``heating``);
+* ``Ti-6Al-4V`` is Steinberg's card (1996) without its non-linear work hardening (``Ep = 0``).
+
+A scene can define its own cards with ``[[materials]]`` tables (from scratch or from a ``base``
+card); :func:`check_material` checks every parameter against :data:`PARAM_RANGES`.
 
 References
 ----------
@@ -149,6 +153,14 @@ MATERIALS: dict[str, Material] = {
                    B=507e-5, beta=1.0, sigma_star=4.0e9, eta0=75.0, C_alpha=0.8,
                    eps_u_star=0.35, Lambda_omega=49.31, Lambda_alpha=750.0, D_star=75e3,
                    notes="S1, gamma0, a, Y0 from Steinberg Ti-6Al-4V; beta=1 assumed"),
+    # Ti-6Al-4V (Steinberg, "Equation of state and strength properties of selected materials",
+    # LLNL UCRL-MA-106439, 1996): rho0, G0, c0, S1, gamma0, b (here a), Y0; Steinberg's work
+    # hardening Y0 (1 + beta eps_p)^n (beta = 12, n = 0.1, Ymax = 2.12 GPa) has no linear
+    # equivalent, Ep = 0; cv and 3 x the linear expansion coefficient are handbook values
+    "Ti-6Al-4V": Material("Ti-6Al-4V", rho0=4419.0, G=41.9e9, c0=5130.0, S1=1.028,
+                          gamma0=1.23, a=0.17, Y0=1.33e9, Ep=0.0, cv=526.0, alpha_v=2.6e-5,
+                          notes="Steinberg 1996 (no work hardening: Ep = 0); cv, alpha_v "
+                                "handbook"),
     # section 3.4.3: the copper plates (E = 110 GPa, nu = 0.3, Y0 = 120 MPa)
     "Cu-3.4.3": Material("Cu-3.4.3", rho0=8900.0, G=110e9 / 2.6,
                          c0=math.sqrt(110e9 / (3 * 0.4) / 8900.0), S1=1.489, gamma0=2.02,

@@ -273,3 +273,45 @@ def test_run_record_bounds_and_two_overrides_of_one_card(tmp_path):
     assert [(m["body"], m["name"], m["Y0"]) for m in data["materials"]] == [
         ("flyer", "Cu-OFHC", 200e6), ("target", "Cu-OFHC", 90e6)]
     assert all(m["D_star"] is None for m in data["materials"])  # inf (no fracture) is null
+
+
+TI64 = {"name": "my-Ti64", "rho0": 4419.0, "G": 41.9e9, "c0": 5130.0, "S1": 1.028, "gamma0": 1.23,
+        "a": 0.17, "Y0": 1.33e9}
+
+
+def test_material_from_scratch_equals_the_shipped_card():
+    sc = tiny_scene(materials=[dict(TI64, cv=526.0, alpha_v=2.6e-5)])
+    sc["bodies"][0]["material"] = "my-Ti64"
+    assert validate_scene(sc) is None
+    from meshless_plugin.impact.scene import scene_materials
+
+    mine = scene_materials(sc)["my-Ti64"]
+    ship = get_material("Ti-6Al-4V")
+    for k in ("rho0", "G", "c0", "S1", "gamma0", "a", "Y0", "Ep", "cv", "alpha_v", "D_star"):
+        assert getattr(mine, k) == getattr(ship, k), k
+    assert mine.HEL == ship.HEL and check_material(ship) is None
+
+
+@pytest.mark.parametrize("table, expect", [
+    ({"name": "x", "rho0": 4419.0, "G": 41.9e9, "c0": 5130.0}, ["materials[0]", "S1"]),
+    (dict(TI64, c0="fast"), ["materials[0].c0", "m/s", "(0,"]),
+    (dict(TI64, Y0=-1.0), ["materials[0]", "Y0", "Pa", "(0,"]),
+    (dict(TI64, rho0=0.0), ["materials[0]", "rho0", "kg/m^3"]),
+    (dict(TI64, D_star=-5.0), ["materials[0]", "D_star", "J/kg"]),
+    (dict(TI64, name="Cu-OFHC"), ["materials[0].name", "already a card"]),
+    (dict(TI64, colour=1), ["materials[0].colour"]),
+    ({"name": "y", "base": "Steel"}, ["materials[0].base", "Cu-OFHC"]),
+])
+def test_bad_material_table_refused_with_key_and_unit(table, expect):
+    sc = tiny_scene(materials=[table])
+    _check_refused(sc, expect)
+
+
+def test_material_from_a_base_card_in_a_run(tmp_path):
+    sc = tiny_scene(max_steps=3, materials=[{"name": "soft-Cu", "base": "Cu-OFHC", "Y0": 60e6}])
+    sc["bodies"][1]["material"] = "soft-Cu"
+    sc["output"]["dir"] = str(tmp_path / "o")
+    run_impact_scene(sc, str(tmp_path / "r.json"), comm=SELF)
+    mats = strict_load(tmp_path / "r.json")["materials"]
+    assert mats[1]["name"] == "soft-Cu" and mats[1]["Y0"] == 60e6
+    assert mats[1]["rho0"] == get_material("Cu-OFHC").rho0
