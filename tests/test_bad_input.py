@@ -159,7 +159,9 @@ ISSUE_14_REFUSED = [
     ({"physics__permeability": "x > 0.5"}, r"\[physics\] permeability = 'x > 0.5': a comparison is not a value"),
     ({"exact__solution": "Heaviside(x-0.5)"}, r"\[exact\] solution = 'Heaviside\(x-0.5\)': .*Dirac delta"),
     ({"output__vtu": "out.txt"}, r"\[output\] vtu = 'out.txt' is not valid: expected a file path ending in .vtu"),
-    ({"particles__smoothing_factor": 0.001}, r"\[particles\] smoothing_factor = 0.001 is not valid: .*\(0.5, 4.0\]"),
+    ({"particles__smoothing_factor": 0.001}, r"\[particles\] smoothing_factor = 0.001 is not valid: .*\(0.5, 2.0\]"),
+    ({"particles__smoothing_factor": 4.0}, r"\[particles\] smoothing_factor = 4.0 is not valid"),  # fuzz seed 14
+    ({"particles__n": [2, 2]}, r"\[particles\] n = \[2, 2\]: layout 'grid' needs at least 3"),  # fuzz seed 14
     ({"particles__smoothing_factor": 1000.0}, r"\[particles\] smoothing_factor = 1000.0 is not valid"),
     ({"particles__smoothing_factor": 1e300}, r"\[particles\] smoothing_factor"),
     ({"particles__n": [2**40, 2**40]}, r"\[particles\] n = .*needs about .* GiB.*--max-memory"),
@@ -286,3 +288,11 @@ def test_fuzz_finding_sides_without_a_condition_are_refused():
     with pytest.raises(SceneError, match=r"\[boundary\] side\(s\) xmax, ymin, ymax have no condition"):
         parse_scene(scene(boundary={"dirichlet": ["xmin"], "neumann": []}))
     parse_scene(scene(boundary={"dirichlet": ["xmin"], "neumann": ["xmax", "ymin", "ymax"]}))
+
+
+@pytest.mark.parametrize("perm", [[1.0], [1.0, 2.0, 3.0], [[1.0, 0.0], [0.0]], [[1.0, 0.0]], [1.0, [2.0]]])
+def test_fuzz_finding_permeability_tensors_of_the_wrong_size_are_refused(perm):
+    """Found by comparisons/fuzz/run_darcy_fuzz.py (seed 14): permeability = [1.0] in 2D ended in an
+    IndexError inside the symbolic source."""
+    with pytest.raises(SceneError, match=r"\[physics\] permeability = .*(needs 2|is not valid)"):
+        parse_scene(scene(physics__permeability=perm))

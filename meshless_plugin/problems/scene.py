@@ -15,7 +15,7 @@ Keys (``*`` = required)::
                                centres plus one per boundary face)
                perturbation    fraction of the spacing (default 0.1 for "perturbed")
                seed            integer (default 0)
-               smoothing_factor  f of h = f h_p (default 1.2), in (0.5, 4]
+               smoothing_factor  f of h = f h_p (default 1.2), in (0.5, 2]
                boundary_layer  "faces" (default) | "mirror"; layout "cells" only: one particle per
                                boundary face (unknowns with Dirichlet/Neumann rows), or mirrored ghost
                                cells outside the faces, eliminated (one unknown per cell)
@@ -66,8 +66,9 @@ __all__ = ["SceneError", "Scene", "load_scene", "parse_scene", "scene_dir", "SCH
            "available_memory", "check_output_paths", "SMOOTHING_RANGE", "MAX_SPACING_RATIO"]
 
 #: allowed ``[particles] smoothing_factor``: lower end excluded (at f = 0.5 the support 2 h reaches no
-#: neighbour of a lattice), upper end included (f = 4: ~200 neighbours in 2D, ~2000 in 3D)
-SMOOTHING_RANGE = (0.5, 4.0)
+#: neighbour of a lattice), upper end included (the thesis uses 1.001-1.6; the fuzz run found f = 4 on
+#: a 7 x 7 grid 4600 times less accurate than f = 1.2, the support then covers the whole box)
+SMOOTHING_RANGE = (0.5, 2.0)
 #: largest ratio of the particle spacings of two directions (h = f max(spacing): beyond it the short
 #: direction gets hundreds of neighbours per row and the error grows, e.g. n = [3, 1000])
 MAX_SPACING_RATIO = 4.0
@@ -204,6 +205,17 @@ def _check_box(box: list[list[float]]) -> None:
         if hi - lo < 1e-9 * max(big, 1e-300):
             raise SceneError(f"[domain] box = {box!r}: direction {a} has extent {hi - lo:g}, less than 1e-9 "
                              "of the largest coordinate (the particles would coincide in floating point)")
+
+
+def _check_tensor_shape(perm: Any, dim: int) -> None:
+    if not isinstance(perm, list):
+        return
+    if all(isinstance(r, list) for r in perm):
+        if len(perm) != dim or any(len(r) != dim for r in perm):
+            raise SceneError(f"[physics] permeability = {perm!r}: a full tensor needs {dim} rows of {dim} entries "
+                             f"for a {dim}D box")
+    elif len(perm) != dim or any(isinstance(r, list) for r in perm):
+        raise SceneError(f"[physics] permeability = {perm!r}: a diagonal tensor needs {dim} entries for a {dim}D box")
 
 
 def _spacings(box: list[list[float]], n: list[int], layout: str) -> list[float]:
@@ -402,11 +414,15 @@ def _parse_scene(data: dict[str, Any], path: str | None) -> Scene:
         raise SceneError(f"[particles] n has {len(data['particles']['n'])} entries but [domain] box "
                          f"has {dim} directions")
     _check_box(data["domain"]["box"])
+    _check_tensor_shape(data.get("physics", {}).get("permeability"), dim)
     task = data.get("task", "solve")
     particles = {"layout": "grid", "seed": 0, "smoothing_factor": 1.2, "rotation": 0.0,
                  **data.get("particles", {})}
     if particles["layout"] == "cells" and any(k < 1 for k in particles["n"]):
         raise SceneError("[particles] n: cells per direction must be >= 1")
+    if particles["layout"] in ("grid", "perturbed") and min(particles["n"]) < 3:
+        raise SceneError(f"[particles] n = {list(particles['n'])}: layout {particles['layout']!r} needs at least 3 "
+                         "particles per direction (with 2 every particle is on the boundary: no unknown is left)")
     sp = _spacings(data["domain"]["box"], particles["n"], particles["layout"])
     if max(sp) > MAX_SPACING_RATIO * min(sp):
         raise SceneError(f"[particles] n = {list(particles['n'])} on [domain] box = {data['domain']['box']!r}: "
