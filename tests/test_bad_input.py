@@ -162,6 +162,8 @@ ISSUE_14_REFUSED = [
     ({"particles__smoothing_factor": 0.001}, r"\[particles\] smoothing_factor = 0.001 is not valid: .*\(0.5, 2.0\]"),
     ({"particles__smoothing_factor": 4.0}, r"\[particles\] smoothing_factor = 4.0 is not valid"),  # fuzz seed 14
     ({"particles__n": [2, 2]}, r"\[particles\] n = \[2, 2\]: layout 'grid' needs at least 3"),  # fuzz seed 14
+    ({"exact__solution": "0"}, r"\[exact\] solution = '0': the exact solution is zero everywhere"),  # seed 15
+    ({"exact__solution": "x - x"}, r"\[exact\] solution = 'x - x': the exact solution is zero"),
     ({"particles__smoothing_factor": 1000.0}, r"\[particles\] smoothing_factor = 1000.0 is not valid"),
     ({"particles__smoothing_factor": 1e300}, r"\[particles\] smoothing_factor"),
     ({"particles__n": [2**40, 2**40]}, r"\[particles\] n = .*needs about .* GiB.*--max-memory"),

@@ -241,6 +241,9 @@ def expression_solution(expr: str, dim: int, mobility: Any = 1.0,
     import sympy as sp
 
     e, syms = _sympify(expr, key)
+    if e.is_zero:
+        raise ValueError(f"{key} = {expr!r}: the exact solution is zero everywhere, so the relative errors against "
+                         "it are undefined; give a non-zero solution (or none)")
 
     def sym(v: Any, k: str):
         return sp.Float(v) if isinstance(v, (int, float)) else _sympify(v, k)[0]
