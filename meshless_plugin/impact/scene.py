@@ -80,7 +80,7 @@ def _is_num(v: Any) -> bool:
 def _num(key: str, v: Any, lo: float = -math.inf, hi: float = math.inf, *,
          lo_open: bool = False, finite: bool = True) -> str | None:
     """None when ``v`` is a (finite) number in the range, else a message naming ``key``."""
-    rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if finite or hi < math.inf else ']'}"
+    rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{']' if hi < math.inf else ')'}"
     if not _is_num(v) or (finite and not math.isfinite(v)) or math.isnan(v):
         return f"scene key {key!r} must be a finite number in {rng}, got {v!r}"
     if v < lo or v > hi or (lo_open and v == lo):
@@ -101,8 +101,13 @@ def _vec(key: str, v: Any, dim: int) -> str | None:
     return None
 
 
-#: refused above this many particles per body (memory: ~2 kB per particle with its pairs)
-MAX_PARTICLES = 20_000_000
+#: refused above this many particles in all (the run is replicated on every rank; the set-up's
+#: pair search takes about 10 kB per particle in 3D, so 1e6 particles need ~10 GB)
+MAX_PARTICLES = 1_000_000
+#: allowed ranges of the numeric scheme options (bool options must be true or false)
+_SCHEME_RANGES = {"h_factor": (0.8, 3.0), "alpha_q": (0.0, 10.0), "beta_q": (0.0, 10.0),
+                  "alpha_pi": (0.0, 10.0), "hourglass": (0.0, 10.0),
+                  "contact_stiffness": (0.0, 100.0), "cfl": (0.0, 10.0)}
 #: default bound on the number of steps (the ``max_steps`` key overrides it)
 MAX_STEPS = 10_000_000
 _NAME_OK = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.-+")
@@ -216,6 +221,15 @@ def _validate_body(b: dict[str, Any], where: str, dim: int,
                    or _int(f"{where}.across_axis", b.get("across_axis", 1), 0, dim - 1))
         if msg:
             return msg
+        lo_, hi_ = np.asarray(b["lo"], float), np.asarray(b["hi"], float)
+        dx = (float(b["spacing"]) if "spacing" in b else
+              (hi_ - lo_)[b.get("across_axis", 1)] / b["particles_across"])
+        thin = [d for d in range(dim) if hi_[d] - lo_[d] < dx * (1 - 1e-9)]
+        if thin:
+            return (f"scene body '{where}': the spacing {dx:g} m is larger than the body along "
+                    f"axis {thin[0]} ({hi_[thin[0]] - lo_[thin[0]]:g} m); every axis needs at "
+                    f"least one spacing (check '{where}.lo', '{where}.hi', 'spacing' or "
+                    "'particles_across')")
         n = _body_count(b, dim)
         if n > MAX_PARTICLES:
             return (f"scene body '{where}' would have {n:.3g} particles (more than "
@@ -290,11 +304,16 @@ def validate_scene(scene: dict[str, Any]) -> str | None:
     if isinstance(cards, str):
         return cards
     names = []
+    total = 0.0
     for i, b in enumerate(bodies):
         msg = _validate_body(b, f"bodies[{i}]", dim, cards)
         if msg:
             return msg
         names.append(b.get("name", f"body{i}"))
+        total += _body_count(b, dim) if b.get("shape", "box") == "box" else 0.0
+    if total > MAX_PARTICLES:
+        return (f"scene key 'bodies': the boxes would have {total:.3g} particles in all (more "
+                f"than {MAX_PARTICLES:.0e}); raise 'spacing' or lower 'particles_across'")
     if len(set(names)) != len(names):
         return f"scene key 'bodies': body names must be distinct, got {names!r}"
     msg = _overlaps(bodies, dim)
@@ -312,6 +331,21 @@ def validate_scene(scene: dict[str, Any]) -> str | None:
                 and pl[0] in range(dim) and _is_num(pl[1]) and math.isfinite(pl[1])):
             return (f"scene key 'symmetry.planes' entries must be [axis in 0..{dim - 1}, "
                     f"finite coordinate], got {pl!r}")
+    scheme = scene.get("scheme", {})
+    if isinstance(scheme, dict):
+        for k, v in scheme.items():
+            default = TLSPHScheme._defaults.get(k)
+            if isinstance(default, bool) and not isinstance(v, bool):
+                return f"scene key 'scheme.{k}': {k} must be true or false, got {v!r}"
+            if k in _SCHEME_RANGES:
+                lo, hi = _SCHEME_RANGES[k]
+                msg = _num(f"scheme.{k}", v, lo, hi, lo_open=k in ("cfl", "contact_stiffness"))
+                if msg:
+                    return msg
+            if k in ("contact_every", "return_order"):
+                msg = _int(f"scheme.{k}", v, 1, 1000)
+                if msg:
+                    return msg
     try:
         TLSPHScheme(**scene.get("scheme", {}))
     except (ValueError, TypeError) as err:

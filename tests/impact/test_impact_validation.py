@@ -315,3 +315,35 @@ def test_material_from_a_base_card_in_a_run(tmp_path):
     mats = strict_load(tmp_path / "r.json")["materials"]
     assert mats[1]["name"] == "soft-Cu" and mats[1]["Y0"] == 60e6
     assert mats[1]["rho0"] == get_material("Cu-OFHC").rho0
+
+
+@pytest.mark.parametrize("key, value, expect", [
+    ("fracture", [1, 2, 3], "true or false"), ("heating", 1.0, "true or false"),
+    ("h_factor", 1e-30, "[0.8, 3]"), ("h_factor", 1e300, "[0.8, 3]"), ("cfl", 0.0, "(0, 10]"),
+    ("alpha_q", math.nan, "finite"), ("contact_every", 0, "[1, 1000]"),
+])
+def test_bad_scheme_option_refused(key, value, expect):
+    """Found by the seeded mutation fuzzer: these reached the set-up (TypeError, MemoryError,
+    an empty contact reduction)."""
+    sc = tiny_scene()
+    sc["scheme"][key] = value
+    _check_refused(sc, [f"scheme.{key}", expect])
+
+
+def test_huge_body_from_a_far_corner_refused():
+    """Fuzzer: lo[2] = -1 m on a 3D bar of 0.04 mm spacing (6e5 particles) went to std::bad_alloc
+    in the KD-tree under a 6 GB limit; here 1.35e6 particles."""
+    sc = tiny_scene(dim=3)
+    sc["bodies"][0].update(lo=[-10.0, 0.0, 0.0], hi=[0.0, 0.2e-3, 0.2e-3], velocity=[300.0, 0, 0])
+    sc["bodies"][1].update(lo=[0.0, 0.0, 0.0], hi=[1.2e-3, 0.2e-3, 0.2e-3])
+    sc["probes"]["gauges"][0]["point"] = [0.6e-3, 0.1e-3, 0.1e-3]
+    sc["symmetry"]["planes"] = []
+    _check_refused(sc, ["particles", "spacing"])
+
+
+def test_body_thinner_than_its_spacing_refused():
+    """Fuzzer: hi[1] = 7 m with particles_across = 3 gave a spacing of 2.3 m on a 0.6 mm flyer
+    (one particle along x) and a std::bad_alloc in the pair search."""
+    sc = tiny_scene()
+    sc["bodies"][0]["hi"] = [0.0, 7.0]
+    _check_refused(sc, ["bodies[0]", "larger than the body along axis 0"])
