@@ -191,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p_run.add_argument("--max-memory", type=_parse_size, default=None, metavar="SIZE",
                        help="refuse a scene whose estimated memory exceeds SIZE (8G, 512M, bytes, or 'none'; "
-                            "default: the memory available on this machine)")
+                            "default: the physical memory of this machine)")
     p_run.add_argument("--time-limit", type=_positive_float, default=None, metavar="SECONDS",
                        help="stop the linear solve after SECONDS of wall time (exit 124, JSON status 'stopped')")
     p_run.set_defaults(func=_run)

@@ -50,7 +50,7 @@ Limits checked before anything is built (each refusal names the key and the allo
 number finite; a box coordinate within +-1e15 and each extent at least 1e-9 of the largest coordinate;
 particle spacings of the directions within a factor :data:`MAX_SPACING_RATIO` of each other; the
 memory the scene needs (:func:`estimate_memory`: particles x neighbours x bytes per pair of the
-method) below the machine's available memory or the caller's ``max_memory``.
+method) below the machine's physical memory or the caller's ``max_memory``.
 """
 
 from __future__ import annotations
@@ -226,7 +226,7 @@ def _spacings(box: list[list[float]], n: list[int], layout: str) -> list[float]:
 #: the CSR arrays and PETSc's copy of them, GMRES + BoomerAMG. Measured peak RSS over the import's
 #: (``.w2e``-style runs of ``run_scene``: m-sph 168-219 B, mmpfa/Scheme III 303-441 B, TPFA 704 B per
 #: entry), rounded up by about 1.5-2 so that the estimate errs on the safe side
-BYTES_PER_PAIR = {"isotropic": 400.0, "tensor": 800.0, "reference": 1200.0}
+BYTES_PER_PAIR = {"isotropic": 400.0, "tensor": 700.0, "reference": 1200.0}
 #: fixed cost of a run (Python, PETSc, numba, dolfinx: ~165 MB measured after the imports) in bytes
 BASE_BYTES = 300e6
 
@@ -268,12 +268,14 @@ def estimate_memory(scene: "Scene") -> dict[str, float]:
 
 
 def available_memory() -> float:
-    """Bytes of memory available on this machine (``MemAvailable`` of /proc/meminfo, else the physical
-    memory, else infinity)."""
+    """Bytes of memory of this machine: its physical memory (``MemTotal`` of /proc/meminfo, else
+    ``sysconf``, else infinity). The machine's size, not what other processes leave free at the moment,
+    so that the same scene is accepted or refused the same way every time; ``--max-memory`` sets a
+    tighter bound."""
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
-                if line.startswith("MemAvailable:"):
+                if line.startswith("MemTotal:"):
                     return float(line.split()[1]) * 1024.0
     except OSError:
         pass
@@ -293,7 +295,7 @@ def _check_memory(scene: "Scene", max_memory: float | None) -> None:
             f"[particles] n = {list(scene.particles['n'])}, smoothing_factor = {scene.particles['smoothing_factor']}"
             f": the scene needs about {est['bytes'] / 2**30:.3g} GiB ({est['particles']:.3g} particles x "
             f"{est['neighbours']:.3g} neighbours, scheme {scene.method['scheme']}), more than the "
-            f"{limit / 2**30:.3g} GiB {'available' if max_memory is None else 'allowed (--max-memory)'}: "
+            f"{limit / 2**30:.3g} GiB {'of this machine' if max_memory is None else 'allowed (--max-memory)'}: "
             "reduce n or smoothing_factor, or raise the limit with --max-memory")
 
 
@@ -361,7 +363,7 @@ class Scene:
 def parse_scene(data: dict[str, Any], path: str | None = None, max_memory: float | None = None) -> Scene:
     """Validate a scene dictionary (as read from TOML) and fill in the defaults.
 
-    ``max_memory`` (bytes) bounds :func:`estimate_memory`; ``None``: the machine's available memory,
+    ``max_memory`` (bytes) bounds :func:`estimate_memory`; ``None``: the machine's physical memory,
     ``math.inf``: no bound.
     """
     if not isinstance(data, dict):
