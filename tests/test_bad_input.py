@@ -298,3 +298,15 @@ def test_fuzz_finding_permeability_tensors_of_the_wrong_size_are_refused(perm):
     IndexError inside the symbolic source."""
     with pytest.raises(SceneError, match=r"\[physics\] permeability = .*(needs 2|is not valid)"):
         parse_scene(scene(physics__permeability=perm))
+
+
+def test_no_dirichlet_rows_where_the_problem_needs_them_is_refused(comm):
+    """Dirichlet sides with no particle on them leave the problem singular: refused before the solve
+    (was u = 0 or -3.5e9 with exit 0 for a rotated cloud)."""
+    from meshless_plugin.operators import LinearProblem
+
+    c = create_box_cloud([[0, 1], [0, 1]], [7, 7], smoothing_factor=1.2, comm=comm)
+    none = np.zeros(c.n_owned, bool)
+    with LinearProblem(c, 1.0, dirichlet=none, petsc_options={"ksp_type": "preonly", "pc_type": "lu"}) as lp:
+        with pytest.raises(ValueError, match=r"dirichlet: no particle lies on the Dirichlet sides \(0 Dirichlet rows\)"):
+            lp.solve()
