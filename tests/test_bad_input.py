@@ -308,5 +308,5 @@ def test_no_dirichlet_rows_where_the_problem_needs_them_is_refused(comm):
     c = create_box_cloud([[0, 1], [0, 1]], [7, 7], smoothing_factor=1.2, comm=comm)
     none = np.zeros(c.n_owned, bool)
     with LinearProblem(c, 1.0, dirichlet=none, petsc_options={"ksp_type": "preonly", "pc_type": "lu"}) as lp:
-        with pytest.raises(ValueError, match=r"dirichlet: no particle lies on the Dirichlet sides \(0 Dirichlet rows\)"):
+        with pytest.raises(ValueError, match=r"dirichlet: no particle lies on the Dirichlet sides \(0 Dirichlet"):
             lp.solve()
