@@ -238,8 +238,8 @@ def repair_rows(cloud: PointCloud, A: PETSc.Mat, Kf, kind, fallback, neighbours:
                 support: float) -> tuple[PETSc.Mat, int, dict[str, int]]:
     """Self-diagnosis of Scheme III (issue 13): per scheme row, the ratio of the largest off-diagonal
     entry to the diagonal (> :data:`RATIO_MAX`, or a diagonal <= 0), a near-singular correction
-    tensor (the row fell back to the printed (4.69)) and a one-sided neighbourhood (centroid offset >
-    :data:`ECCENTRICITY_MAX`). Flagged rows are replaced by the positive stencil of
+    tensor (the row fell back to the printed (4.69); counted, not repaired for that alone) and a
+    one-sided neighbourhood (centroid offset > :data:`ECCENTRICITY_MAX`). Flagged rows are replaced by the positive stencil of
     :func:`~.monotone.positive_stencils` over the same neighbours (consistent with second moments
     ``2K`` and first moments ``div K`` where one exists, else the positive stencil of least defect:
     the row then is monotone, not less consistent than the corner row it replaces). Collective;
@@ -259,7 +259,10 @@ def repair_rows(cloud: PointCloud, A: PETSc.Mat, Kf, kind, fallback, neighbours:
         why = {"offdiag_ratio": sch & ~(d["offdiag_ratio"] <= RATIO_MAX),
                "correction_tensor": sch & (np.asarray(fallback) > 0),
                "one_sided": sch & (ecc > ECCENTRICITY_MAX)}
-    flag = why["offdiag_ratio"] | why["correction_tensor"] | why["one_sided"]
+    # a row whose correction tensor is near-singular has already fallen back to the printed (4.69),
+    # the consistent safe form that makes Scheme III the two-point scheme on cell layouts with a
+    # mirror layer (tests/test_mirror.py): it is counted, and repaired only if it still measures unsafe
+    flag = why["offdiag_ratio"] | why["one_sided"]
     reasons = {k: int(comm.allreduce(int(v.sum()))) for k, v in why.items()}
     n_rep = int(comm.allreduce(int(flag.sum())))
     if n_rep == 0:
