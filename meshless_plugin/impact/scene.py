@@ -19,6 +19,7 @@ import numpy as np
 
 from .._parallel import raise_collectively
 from ..io import write_json_atomic
+from ..kernels import KERNELS
 from ..io.scenes import read_scene_toml
 from .bodies import Body, create_box_body, create_gmsh_body
 from .integrator import LeapfrogIntegrator, NonFiniteStateError
@@ -342,10 +343,23 @@ def validate_scene(scene: dict[str, Any]) -> str | None:
                 msg = _num(f"scheme.{k}", v, lo, hi, lo_open=k in ("cfl", "contact_stiffness"))
                 if msg:
                     return msg
+            if k == "kernel" and (not isinstance(v, str) or v not in KERNELS):
+                return (f"scene key 'scheme.kernel' must be one of {', '.join(KERNELS)}, "
+                        f"got {v!r}")
             if k in ("contact_every", "return_order"):
                 msg = _int(f"scheme.{k}", v, 1, 1000)
                 if msg:
                     return msg
+    for pl in planes:
+        ax, c = int(pl[0]), float(pl[1])
+        for i, b in enumerate(bodies):
+            if b.get("shape", "box") != "box":
+                continue
+            tol = 1e-9 * (b["hi"][ax] - b["lo"][ax])
+            if b["lo"][ax] < c - tol and b["hi"][ax] > c + tol:
+                return (f"scene keys 'bodies[{i}].lo'/'hi' and 'symmetry.planes': the body "
+                        f"crosses the symmetry plane {pl!r} (axis {ax} from {b['lo'][ax]:g} to "
+                        f"{b['hi'][ax]:g}); a body must lie on one side of every plane")
     try:
         TLSPHScheme(**scene.get("scheme", {}))
     except (ValueError, TypeError) as err:

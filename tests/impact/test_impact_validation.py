@@ -321,6 +321,7 @@ def test_material_from_a_base_card_in_a_run(tmp_path):
     ("fracture", [1, 2, 3], "true or false"), ("heating", 1.0, "true or false"),
     ("h_factor", 1e-30, "[0.8, 3]"), ("h_factor", 1e300, "[0.8, 3]"), ("cfl", 0.0, "(0, 10]"),
     ("alpha_q", math.nan, "finite"), ("contact_every", 0, "[1, 1000]"),
+    ("kernel", 1e-30, "cubic"),
 ])
 def test_bad_scheme_option_refused(key, value, expect):
     """Found by the seeded mutation fuzzer: these reached the set-up (TypeError, MemoryError,
@@ -339,6 +340,13 @@ def test_huge_body_from_a_far_corner_refused():
     sc["probes"]["gauges"][0]["point"] = [0.6e-3, 0.1e-3, 0.1e-3]
     sc["symmetry"]["planes"] = []
     _check_refused(sc, ["particles", "spacing"])
+
+
+def test_body_across_a_symmetry_plane_refused():
+    """Fuzzer (seed 2): a target from y = -1 m across the plane y = 0 went non-finite at step 2."""
+    sc = tiny_scene()
+    sc["bodies"][1]["lo"] = [0.0, -1e-4]
+    _check_refused(sc, ["bodies[1].lo", "symmetry.planes", "[1, 0.0]"])
 
 
 def test_body_thinner_than_its_spacing_refused():
