@@ -607,6 +607,7 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
             files["png"].append(f)
 
     status, error = "ok", None
+    stopped: BaseException | None = None
     bar = None
     if rank0 and out.get("progress", True):
         try:
@@ -653,6 +654,11 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
         status, error = "nonfinite", {"message": str(err), "particles": err.particles[:100].tolist(),
                                       "fields": err.fields}
         logger.error("%s", err)
+    except (KeyboardInterrupt, SystemExit, Exception) as err:  # SIGINT/SIGTERM (the CLI's
+        # RunStopped) or a failure inside a step: say so in the JSON, then re-raise it as it was
+        stopped = err
+        status, error = "stopped", {"message": f"the run was stopped at step {st.step} "
+                                               f"(t = {st.t:.6g} s): {type(err).__name__}: {err}"}
     if bar is not None:
         bar.close()
     t_run = time.perf_counter() - t_run
@@ -696,5 +702,7 @@ def run_impact_scene(scene: dict[str, Any], json_path: str | None,
         write_csv(csv, hist)
         if want_png:
             plot_probes(png, hist, [p.name for p in probes.probes], title=name)
+    if stopped is not None:
+        raise stopped
     raise_collectively(comm, error["message"] if error else None, RuntimeError)
     return result

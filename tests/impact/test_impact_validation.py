@@ -355,3 +355,23 @@ def test_body_thinner_than_its_spacing_refused():
     sc = tiny_scene()
     sc["bodies"][0]["hi"] = [0.0, 7.0]
     _check_refused(sc, ["bodies[0]", "larger than the body along axis 0"])
+
+
+def test_interrupt_during_a_run_leaves_a_json_that_says_so(tmp_path, monkeypatch):
+    """SIGINT (KeyboardInterrupt, or the CLI's RunStopped) inside a step: strict JSON with
+    status 'stopped' written, then the interrupt raised as it was."""
+    real = LeapfrogIntegrator.step
+
+    def step(self):
+        if self.scheme.state.step == 4:
+            raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(LeapfrogIntegrator, "step", step)
+    sc = tiny_scene()
+    sc["output"]["dir"] = str(tmp_path / "o")
+    with pytest.raises(KeyboardInterrupt):
+        run_impact_scene(sc, str(tmp_path / "r.json"), comm=SELF)
+    data = strict_load(tmp_path / "r.json")
+    assert data["status"] == data["ended_by"] == "stopped" and data["steps"] == 4
+    assert "KeyboardInterrupt" in data["error"]["message"]
