@@ -510,6 +510,20 @@ def _byte_bits():
     return cnt, pos
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _accumulate(c, v, bits, acc, nb):
+    """Add ``v`` to column ``c`` of the dense row accumulator ``acc``; the bit set ``bits`` marks the
+    columns in use (a column met for the first time starts at ``v`` and counts in ``nb``)."""
+    w = c >> 5
+    bit = 1 << (c & 31)
+    if bits[w] & bit:
+        acc[c] += v
+        return nb
+    bits[w] |= bit
+    acc[c] = v
+    return nb + 1
+
+
 @numba.njit(cache=True, error_model="numpy")
 def product_rows(n_owned, dim, rstart, ip, cols, vals, g_vals, scheme_row, loc, h_ip, h_cols, h_vals, bits,
                  acc, cols_d, vals_d, cols_o, vals_o):
@@ -548,41 +562,20 @@ def product_rows(n_owned, dim, rstart, ip, cols, vals, g_vals, scheme_row, loc, 
                 for m in range(m0, m1):
                     c = h_cols[m]
                     v = d0 * h_vals[3 * m] + d1 * h_vals[3 * m + 1] + d2 * h_vals[3 * m + 2]
-                    w = c >> 5
-                    bit = 1 << (c & 31)
-                    if bits[w] & bit:
-                        acc[c] += v
-                    else:
-                        bits[w] |= bit
-                        acc[c] = v
-                        nb += 1
+                    nb = _accumulate(c, v, bits, acc, nb)
             elif sch and dim == 2:
                 d0 = g_vals[2 * kk]
                 d1 = g_vals[2 * kk + 1]
                 for m in range(m0, m1):
                     c = h_cols[m]
                     v = d0 * h_vals[2 * m] + d1 * h_vals[2 * m + 1]
-                    w = c >> 5
-                    bit = 1 << (c & 31)
-                    if bits[w] & bit:
-                        acc[c] += v
-                    else:
-                        bits[w] |= bit
-                        acc[c] = v
-                        nb += 1
+                    nb = _accumulate(c, v, bits, acc, nb)
             else:  # 1D scheme rows, or a boundary row (pattern only: D is zero there)
                 d0 = g_vals[kk] if sch else 0.0
                 for m in range(m0, m1):
                     c = h_cols[m]
                     v = d0 * h_vals[m * dim]
-                    w = c >> 5
-                    bit = 1 << (c & 31)
-                    if bits[w] & bit:
-                        acc[c] += v
-                    else:
-                        bits[w] |= bit
-                        acc[c] = v
-                        nb += 1
+                    nb = _accumulate(c, v, bits, acc, nb)
         # A - D H, as MatAXPY(A, -1, DH) summed it (y + (-x), and -x off A's pattern); acc keeps the
         # negative, written out negated below (exact: rounding is symmetric in the sign)
         for kk in range(ip[I], ip[I + 1]):
