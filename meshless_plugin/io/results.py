@@ -67,19 +67,9 @@ def strict_record(rec: Any, where: str = "") -> tuple[Any, list[str]]:
 def atomic_write(path: str | os.PathLike, mode: str = "w", **open_kw: Any) -> Iterator[IO[Any]]:
     """Open a temporary file next to ``path`` for writing and rename it onto ``path`` when the block
     ends without an exception (otherwise the temporary file is removed and ``path`` is untouched)."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode, **open_kw) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, mode, **open_kw) as fh:
+        yield fh
+        fh.flush()
 
 
 @contextmanager
