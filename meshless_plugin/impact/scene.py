@@ -19,8 +19,8 @@ import numpy as np
 
 from .._parallel import raise_collectively
 from ..io import write_json_atomic
-from ..kernels import KERNELS
 from ..io.scenes import read_scene_toml
+from ..kernels import KERNELS
 from .bodies import Body, create_box_body, create_gmsh_body
 from .integrator import LeapfrogIntegrator, NonFiniteStateError
 from .materials import MATERIALS, PARAM_RANGES, Material, check_material, get_material
