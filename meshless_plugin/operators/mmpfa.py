@@ -236,11 +236,13 @@ ECCENTRICITY_MAX = 0.5
 
 def repair_rows(cloud: PointCloud, A: PETSc.Mat, Kf, kind, fallback, neighbours: Neighbours,
                 support: float) -> tuple[PETSc.Mat, int, dict[str, int]]:
-    """Self-diagnosis of Scheme III (issue 13): per scheme row, the ratio of the largest off-diagonal
-    entry to the diagonal (> :data:`RATIO_MAX`, or a diagonal <= 0), a near-singular correction
-    tensor (the row fell back to the printed (4.69); counted, not repaired for that alone) and a
-    one-sided neighbourhood (centroid offset > :data:`ECCENTRICITY_MAX`). Flagged rows are replaced
-    by the positive stencil of :func:`~.monotone.positive_stencils` over the same neighbours (consistent with second moments
+    """Self-diagnosis of Scheme III (issue 13).
+
+    Per scheme row: the ratio of the largest off-diagonal entry to the diagonal (> :data:`RATIO_MAX`,
+    or a diagonal <= 0), a near-singular correction tensor (the row fell back to the printed (4.69);
+    counted, not repaired for that alone) and a one-sided neighbourhood (centroid offset >
+    :data:`ECCENTRICITY_MAX`). Flagged rows are replaced by the positive stencil of
+    :func:`~.monotone.positive_stencils` over the same neighbours (consistent with second moments
     ``2K`` and first moments ``div K`` where one exists, else the positive stencil of least defect:
     the row then is monotone, not less consistent than the corner row it replaces). Collective;
     returns ``(A, n_repaired, reasons)`` with ``A`` unchanged (same object) where no row is flagged."""
