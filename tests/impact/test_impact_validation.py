@@ -1,12 +1,15 @@
+
 """Impact scenes: every input answered before anything is built (issue 14), failure within one step
 (issue 15 item 5): a guarded step, strict JSON, no non-finite output, exit 3 from both command lines."""
 
 import copy
+import importlib.util
 import json
 import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,23 +26,10 @@ SELF = MPI.COMM_SELF
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def tiny_scene(**kw):
-    sc = {
-        "task": "impact", "name": "tiny", "dim": 2, "t_end": 0.3e-6,
-        "scheme": {"h_factor": 1.2},
-        "bodies": [
-            {"name": "flyer", "material": "Al2024-T4", "lo": [-0.6e-3, 0.0], "hi": [0.0, 0.2e-3],
-             "particles_across": 3, "velocity": [300.0, 0.0]},
-            {"name": "target", "material": "Cu-OFHC", "lo": [0.0, 0.0], "hi": [1.2e-3, 0.2e-3],
-             "particles_across": 3},
-        ],
-        "symmetry": {"planes": [[1, 0.0], [1, 0.2e-3]]},
-        "probes": {"back_surface": {"body": "target", "axis": 0},
-                   "gauges": [{"name": "mid", "body": "target", "point": [0.6e-3, 0.1e-3]}]},
-        "output": {"progress": False, "png": False},
-    }
-    sc.update(kw)
-    return sc
+_spec = importlib.util.spec_from_file_location("_tiny", Path(__file__).with_name("_tiny.py"))
+_tiny = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_tiny)
+tiny_scene = _tiny.tiny_scene
 
 
 def strict_load(path):

@@ -1,9 +1,12 @@
+
 """Scenes: validation, a small end-to-end run with JSON/CSV/PNG/VTU, checkpoint/restart and the
 non-finite guard."""
 
 import copy
+import importlib.util
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,23 +17,13 @@ from meshless_plugin.impact.scene import SCENE_DIR, load_scene, run_impact_scene
 SELF = MPI.COMM_SELF
 
 
+_spec = importlib.util.spec_from_file_location("_tiny", Path(__file__).with_name("_tiny.py"))
+_tiny = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_tiny)
+
+
 def tiny_scene(**kw):
-    sc = {
-        "task": "impact", "name": "tiny", "dim": 2, "t_end": 0.3e-6,
-        "scheme": {"h_factor": 1.2},
-        "bodies": [
-            {"name": "flyer", "material": "Al2024-T4", "lo": [-0.6e-3, 0.0], "hi": [0.0, 0.2e-3],
-             "particles_across": 3, "velocity": [300.0, 0.0]},
-            {"name": "target", "material": "Cu-OFHC", "lo": [0.0, 0.0], "hi": [1.2e-3, 0.2e-3],
-             "particles_across": 3},
-        ],
-        "symmetry": {"planes": [[1, 0.0], [1, 0.2e-3]]},
-        "probes": {"back_surface": {"body": "target", "axis": 0},
-                   "gauges": [{"name": "mid", "body": "target", "point": [0.6e-3, 0.1e-3]}]},
-        "output": {"progress": False, "png": True, "vtu_every": 50},
-    }
-    sc.update(kw)
-    return sc
+    return _tiny.tiny_scene({"progress": False, "png": True, "vtu_every": 50}, **kw)
 
 
 @pytest.mark.parametrize("path, value, key", [
