@@ -27,25 +27,11 @@ from meshless_plugin._parallel import gather_dense
 from meshless_plugin.cloud import create_box_cloud
 from meshless_plugin.kernels import get_kernel
 from meshless_plugin.operators import assemble_mmpfa
+from meshless_plugin.problems.permeability import tensor_4_87
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "mmpfa_reference_matrices.npz"
 SCRIPT = ROOT / "comparisons" / "darcy" / "scheme3_assembly_3d.py"
-
-
-def tensor_4_87(x: np.ndarray) -> np.ndarray:
-    """The heterogeneous full tensor (4.87) (3D; its leading 2x2 block in 2D)."""
-    dim = x.shape[1]
-    X, Y = x[:, 0], x[:, 1]
-    Z = x[:, 2] if dim == 3 else np.zeros_like(X)
-    K = np.empty((len(x), 3, 3))
-    K[:, 0, 0] = 10 + (X + 2) ** 2 + Y**2
-    K[:, 0, 1] = K[:, 1, 0] = 2 + 2 * np.sin(X * Y)
-    K[:, 0, 2] = K[:, 2, 0] = 1 + np.cos(X * Z)
-    K[:, 1, 1] = 2.0
-    K[:, 1, 2] = K[:, 2, 1] = 1 + np.sin(Y * Z)
-    K[:, 2, 2] = 20 + (Z + 2) ** 2 + Y**2
-    return np.ascontiguousarray(K[:, :dim, :dim])
 
 
 #: name -> (dim, n per side, perturbation, assemble_mmpfa keywords, boundary: "dirichlet" | "mixed")

@@ -36,24 +36,12 @@ from mpi4py import MPI
 from meshless_plugin.cloud import create_box_cloud
 from meshless_plugin.kernels import get_kernel
 from meshless_plugin.operators import assemble_mmpfa
+from meshless_plugin.problems.permeability import tensor_4_87
 from meshless_plugin.reference.grids import SIDE_NAMES, create_cartesian_grid
 from meshless_plugin.reference.mpfa import assemble_mpfa
 
 KERNEL = "cubic"
 SMOOTHING = 1.3  # the hetero_4_87 scene's smoothing factor
-
-
-def tensor_4_87(x: np.ndarray) -> np.ndarray:
-    """The heterogeneous full tensor (4.87) at the points ``x`` (n, 3)."""
-    X, Y, Z = x[:, 0], x[:, 1], x[:, 2]
-    K = np.empty((len(x), 3, 3))
-    K[:, 0, 0] = 10 + (X + 2) ** 2 + Y**2
-    K[:, 0, 1] = K[:, 1, 0] = 2 + 2 * np.sin(X * Y)
-    K[:, 0, 2] = K[:, 2, 0] = 1 + np.cos(X * Z)
-    K[:, 1, 1] = 2.0
-    K[:, 1, 2] = K[:, 2, 1] = 1 + np.sin(Y * Z)
-    K[:, 2, 2] = 20 + (Z + 2) ** 2 + Y**2
-    return K
 
 
 def load() -> str:

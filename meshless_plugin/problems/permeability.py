@@ -27,7 +27,29 @@ import numpy.typing as npt
 from .exact import expression_function
 from .scene import Scene, SceneError
 
-__all__ = ["permeability_at_particles", "is_cellwise", "cell_array"]
+__all__ = ["permeability_at_particles", "is_cellwise", "cell_array", "tensor_4_87"]
+
+
+def tensor_4_87(x: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """The heterogeneous full tensor (4.87) at the points ``x`` ``(n, dim)``, as ``(n, dim, dim)``
+    (in 2D its upper-left block, with z = 0).
+
+    >>> tensor_4_87([[0.0, 0.0]])[0]
+    array([[14.,  2.],
+           [ 2.,  2.]])
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+    dim = x.shape[1]
+    X, Y = x[:, 0], x[:, 1]
+    Z = x[:, 2] if dim == 3 else np.zeros_like(X)
+    K = np.empty((len(x), 3, 3))
+    K[:, 0, 0] = 10 + (X + 2) ** 2 + Y**2
+    K[:, 0, 1] = K[:, 1, 0] = 2 + 2 * np.sin(X * Y)
+    K[:, 0, 2] = K[:, 2, 0] = 1 + np.cos(X * Z)
+    K[:, 1, 1] = 2.0
+    K[:, 1, 2] = K[:, 2, 1] = 1 + np.sin(Y * Z)
+    K[:, 2, 2] = 20 + (Z + 2) ** 2 + Y**2
+    return np.ascontiguousarray(K[:, :dim, :dim])
 
 
 def is_cellwise(spec: Any) -> bool:
