@@ -23,15 +23,13 @@ from hypothesis import strategies as st  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from comparisons.fuzz.darcy_mutations import (  # noqa: E402
     CLI_EXTRA,
+    INCONSISTENT,
     MUTATION_KEYS,
     MUTATIONS,
     PETSC,
     apply,
     run_case,
 )
-
-#: keys whose mutation makes the data inconsistent with [exact] (the error against it then says nothing)
-INCONSISTENT = {("physics", "source"), ("boundary", "dirichlet_value"), ("boundary", "neumann_value")}
 
 mutations = st.lists(st.sampled_from(MUTATION_KEYS), min_size=1, max_size=3, unique=True).flatmap(
     lambda keys: st.tuples(*[st.tuples(st.just(k), st.sampled_from(MUTATIONS[k])) for k in keys]))

@@ -76,6 +76,9 @@ MUTATIONS: dict[tuple[str | None, str], list[Any]] = {
     ("unknown", "key"): [1],
     ("method", "schemes"): ["m-sph"],
 }
+#: keys whose mutation makes the data inconsistent with [exact] (the error against it then says nothing)
+INCONSISTENT = {("physics", "source"), ("boundary", "dirichlet_value"), ("boundary", "neumann_value")}
+
 MUTATION_KEYS = sorted(MUTATIONS, key=lambda k: (k[0] or "", k[1]))
 CLI_EXTRA = [[], ["--max-memory", "1M"], ["--max-memory", "none"], ["--time-limit", "30"], ["--time-limit", "0.000001"]]
 

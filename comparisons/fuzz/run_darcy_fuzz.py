@@ -26,14 +26,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from comparisons.fuzz.darcy_mutations import (  # noqa: E402
     BASE,
     CLI_EXTRA,
+    INCONSISTENT,
     MUTATION_KEYS,
     MUTATIONS,
     PETSC,
     apply,
     run_case,
 )
-
-INCONSISTENT = {("physics", "source"), ("boundary", "dirichlet_value"), ("boundary", "neumann_value")}
 
 
 def draw(rng: random.Random):
