@@ -47,17 +47,22 @@ CASES = {
 }
 
 
+def boundary_masks(cloud, bc: str):
+    """Dirichlet and Neumann masks of the owned particles: all sides Dirichlet, or x sides Dirichlet
+    and the rest Neumann (``bc = "mixed"``)."""
+    no = cloud.n_owned
+    if bc == "dirichlet":
+        return cloud.boundary_mask("all")[:no], None
+    dm = cloud.boundary_mask(["xmin", "xmax"])[:no]
+    return dm, cloud.boundary_mask("all")[:no] & ~dm
+
+
 def build(name: str, comm=MPI.COMM_WORLD):
     """(cloud, operator) of a case."""
     dim, n, pert, kw, bc = CASES[name]
     cloud = create_box_cloud([[0.0, 1.0]] * dim, [n] * dim, smoothing_factor=1.3, perturbation=pert, seed=3,
                              kernel_support=get_kernel("cubic").support, comm=comm)
-    no = cloud.n_owned
-    if bc == "dirichlet":
-        dm, nm = cloud.boundary_mask("all")[:no], None
-    else:
-        dm = cloud.boundary_mask(["xmin", "xmax"])[:no]
-        nm = cloud.boundary_mask("all")[:no] & ~dm
+    dm, nm = boundary_masks(cloud, bc)
     op = assemble_mmpfa(cloud, tensor_4_87(cloud.x), dirichlet=dm, neumann=nm, dirichlet_diagonal="auto", **kw)
     return cloud, op
 
@@ -188,12 +193,7 @@ def test_off_diagonal_part_equals_a_dense_product(name):
     Kd = np.zeros_like(Kf)
     for p in range(dim):
         Kd[:, p, p] = Kf[:, p, p]
-    no = cloud.n_owned
-    if bc == "dirichlet":
-        dm, nm = cloud.boundary_mask("all")[:no], None
-    else:
-        dm = cloud.boundary_mask(["xmin", "xmax"])[:no]
-        nm = cloud.boundary_mask("all")[:no] & ~dm
+    dm, nm = boundary_masks(cloud, bc)
     op_d = assemble_mmpfa(cloud, Kd, dirichlet=dm, neumann=nm, dirichlet_diagonal="auto")
     A_d, _ = gathered(cloud, op_d)
     G = _dense_gradient(cloud)
